@@ -1,0 +1,64 @@
+"""The ``psl-gym`` command line.
+
+Each subcommand lives in its own module, which defines ``add_arguments(parser)`` and
+``run(args) -> int``; the module's docstring's first line is the subcommand's help. Modules are
+imported only to build the parser, and import heavy libraries inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> module that implements it
+COMMANDS: dict[str, str] = {
+    "compare": "psl_gym.comparison",
+    "record": "psl_gym.recording",
+    "teleop": "psl_gym.teleop",
+    "train": "psl_gym.training",
+    "evaluate": "psl_gym.evaluation",
+    "reproduce": "psl_gym.reproduce",
+    "baselines": "psl_gym.agents.baselines",
+    "virtual-robot": "psl_gym.envs.hardware.virtual_robot",
+}
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as ``psl-gym <command>: <message>``, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="psl-gym", description="Predictive Sequence Learning from demonstration."
+    )
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, module_name in COMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue  # not written yet
+        summary = (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+        sub = subparsers.add_parser(name, help=summary, description=module.__doc__)
+        module.add_arguments(sub)
+        sub.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``psl-gym``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except CommandError as exc:
+        print(f"psl-gym {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"psl-gym {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

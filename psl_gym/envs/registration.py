@@ -1,0 +1,18 @@
+"""Gymnasium registration of every psl-gym environment (idempotent)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+# (id, entry point, max_episode_steps at 10 Hz, extra register kwargs)
+ENV_SPECS: list[tuple[str, str, int | None, dict]] = [
+    # Filled in by the env modules' authors: e.g.
+    # ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),
+]
+
+
+def register_envs() -> None:
+    """Register every psl-gym id that is not registered yet."""
+    for env_id, entry_point, max_steps, extra in ENV_SPECS:
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, **extra)

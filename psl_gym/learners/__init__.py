@@ -1,0 +1,1 @@
+"""Sequence learners: PSL and the paper's baselines. Plain Python, no gymnasium."""
