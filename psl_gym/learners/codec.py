@@ -1,0 +1,135 @@
+"""Learner files: events as JSON values, and the one file kind all learners share.
+
+A learner file is written by :func:`psl_gym.fileio.write_json_atomic` (atomic, never pickle) as
+``{"format": "psl-gym-learner", "version": 1, "learner": NAME, ...}`` where ``NAME`` is
+``"PSL"``, ``"SLearning"`` or ``"FirstOrderMarkov"`` and the rest is that learner's
+``to_dict()`` (documented in its class). Events are stored once, in a table ``"events"``, and
+referred to by their index in it. An event is stored as JSON: ``null``, ``true``/``false``,
+an integer, a finite float, a string, or a list standing for a tuple (nested freely); a list
+can only mean a tuple because a list is not hashable and so is never an event.
+
+>>> encode_event((10, -10)), decode_event([0, 1, [2, "a"]])
+([10, -10], (0, 1, (2, 'a')))
+>>> encode_event(frozenset())  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+ValueError: event frozenset() cannot be stored in a file: frozenset is not one of None, ...
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Hashable
+from typing import Any
+
+from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
+
+FILE_FORMAT = "psl-gym-learner"
+FILE_VERSION = 1
+JSON = Any
+
+
+def encode_event(event: Hashable, _whole: Hashable = None) -> JSON:
+    """The JSON value of an event; ``ValueError`` naming it when it cannot be stored."""
+    whole = event if _whole is None else _whole
+    if event is None or isinstance(event, (bool, int, str)):
+        return event
+    if isinstance(event, float):
+        if not math.isfinite(event):
+            raise ValueError(f"event {whole!r} cannot be stored in a file: {event} is not finite")
+        return event
+    if isinstance(event, tuple):
+        return [encode_event(item, whole) for item in event]
+    raise ValueError(
+        f"event {whole!r} cannot be stored in a file: {type(event).__name__} is not one of "
+        "None, bool, int, float, str, tuple (nested)"
+    )
+
+
+def decode_event(value: JSON) -> Hashable:
+    """The event a JSON value stands for; ``ValueError`` for a value that is no event."""
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"event value {value!r} is not finite")
+        return value
+    if isinstance(value, list):
+        return tuple(decode_event(item) for item in value)
+    raise ValueError(f"{value!r} is not an event (expected null, bool, number, string or list)")
+
+
+class EventTable:
+    """Gives each distinct event an index, for writing a file."""
+
+    def __init__(self) -> None:
+        self.index: dict[Hashable, int] = {}
+        self.events: list[JSON] = []
+
+    def __call__(self, event: Hashable) -> int:
+        position = self.index.get(event)
+        if position is None:
+            position = self.index[event] = len(self.events)
+            self.events.append(encode_event(event))
+        return position
+
+
+def decode_event_table(payload: dict[str, Any]) -> list[Hashable]:
+    """The ``"events"`` table of a payload, decoded; equal events become one shared object."""
+    values = require(payload.get("events"), list, "'events' must be a list")
+    return [decode_event(value) for value in values]
+
+
+def require(value: Any, kind: type | tuple[type, ...], problem: str) -> Any:
+    """``value`` if it is of ``kind`` (bools are not ints here), else ``ValueError(problem)``."""
+    if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _as_tuple(kind)):
+        raise ValueError(problem)
+    return value
+
+
+def require_int_rows(rows: Any, width: int, name: str) -> list[list[int]]:
+    """A list of rows of ``width`` integers, else ``ValueError`` naming the bad row."""
+    require(rows, list, f"'{name}' must be a list")
+    for number, row in enumerate(rows):
+        if (
+            not isinstance(row, list)
+            or len(row) != width
+            or not all(isinstance(x, int) and not isinstance(x, bool) for x in row)
+        ):
+            raise ValueError(f"'{name}' row {number} must be a list of {width} integers: {row!r}")
+    return rows
+
+
+def index_in(table: list, position: int, what: str) -> Any:
+    if not 0 <= position < len(table):
+        raise ValueError(f"{what} refers to index {position}, outside 0..{len(table) - 1}")
+    return table[position]
+
+
+def _as_tuple(kind: type | tuple[type, ...]) -> tuple[type, ...]:
+    return kind if isinstance(kind, tuple) else (kind,)
+
+
+def save_payload(path: str | os.PathLike, payload: dict[str, Any]) -> None:
+    """Write a learner's ``to_dict()`` as a learner file (compressed when ``path`` ends .gz)."""
+    write_json_atomic(path, payload, file_format=FILE_FORMAT, version=FILE_VERSION)
+
+
+def load_payload(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a learner file; ``FileFormatError`` naming the file for anything wrong."""
+    return read_json(path, file_format=FILE_FORMAT, versions={FILE_VERSION})
+
+
+def from_file(path: str | os.PathLike, classes: dict[str, type]) -> Any:
+    """The learner in ``path``, of one of ``classes`` (name -> class)."""
+    document = load_payload(path)
+    name = document.get("learner")
+    if name not in classes:
+        raise FileFormatError(
+            path, f"holds learner {name!r}, expected one of {', '.join(sorted(classes))}"
+        )
+    try:
+        return classes[name].from_dict(document)
+    except (ValueError, TypeError) as exc:
+        raise FileFormatError(path, f"malformed {name} learner: {exc}") from None

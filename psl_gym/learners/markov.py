@@ -1,0 +1,137 @@
+"""First-order Markov model (1MM), the paper's reference learner in Sect. 4.2."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Hashable, Sequence
+from typing import Any
+
+from psl_gym.learners import codec
+from psl_gym.learners.trace import LearnTrace, checked_events
+
+
+class FirstOrderMarkov:
+    """Transition counts ``e_t -> e_{t+1}``; predicts the most frequent successor.
+
+    Ties go to the successor seen most recently. Model size = number of edges.
+
+    >>> markov = FirstOrderMarkov()
+    >>> trace = markov.learn("ABAC")
+    >>> trace.correct, len(markov), markov.predict("A")
+    ([False, False, False], 3, 'C')
+    >>> markov.learn("AB").correct
+    [False]
+    """
+
+    def __init__(self) -> None:
+        # edges[e][successor] = [count, last time seen]
+        self._edges: dict[Hashable, dict[Hashable, list[int]]] = {}
+        self._size = 0
+        self._clock = 0
+
+    def __len__(self) -> int:
+        return self._size
+
+    def __repr__(self) -> str:
+        return f"FirstOrderMarkov() with {len(self)} edges"
+
+    def counts(self) -> dict[tuple[Hashable, Hashable], int]:
+        """Every edge ``(e, successor)`` with its count."""
+        return {
+            (event, successor): count
+            for event, successors in self._edges.items()
+            for successor, (count, _) in successors.items()
+        }
+
+    def _best(self, successors: dict[Hashable, list[int]]) -> Hashable:
+        return max(successors.items(), key=lambda item: item[1])[0]
+
+    def learn(self, sequence: Sequence[Hashable]) -> LearnTrace:
+        """Predict each event from the one before, then count the transition."""
+        events = checked_events(sequence)
+        correct: list[bool] = []
+        sizes: list[int] = []
+        edges = self._edges
+        for t in range(1, len(events)):
+            previous, event = events[t - 1], events[t]
+            successors = edges.get(previous)
+            if successors is None:
+                successors = edges[previous] = {}
+            correct.append(bool(successors) and self._best(successors) == event)
+            self._clock += 1
+            edge = successors.get(event)
+            if edge is None:
+                successors[event] = [1, self._clock]
+                self._size += 1
+            else:
+                edge[0] += 1
+                edge[1] = self._clock
+            sizes.append(self._size)
+        return LearnTrace(correct=correct, sizes=sizes, events=len(events))
+
+    def predict(self, history: Sequence[Hashable]) -> Hashable | None:
+        """The most frequent successor of ``history[-1]``, or None."""
+        if len(history) == 0:
+            return None
+        successors = self._edges.get(checked_events([history[-1]])[0])
+        return self._best(successors) if successors else None
+
+    def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
+        """``n`` events ahead, feeding each prediction back; stops early at no prediction."""
+        extended = list(history)
+        predicted: list[Hashable] = []
+        for _ in range(n):
+            event = self.predict(extended)
+            if event is None:
+                break
+            predicted.append(event)
+            extended.append(event)
+        return predicted
+
+    def to_dict(self) -> dict[str, Any]:
+        """Payload: ``edges`` rows ``[event, successor, count, last seen]`` (event indexes)."""
+        table = codec.EventTable()
+        rows = [
+            [table(event), table(successor), count, seen]
+            for event, successors in self._edges.items()
+            for successor, (count, seen) in successors.items()
+        ]
+        return {
+            "learner": "FirstOrderMarkov",
+            "clock": self._clock,
+            "events": table.events,
+            "edges": rows,
+        }
+
+    @classmethod
+    def from_dict(cls, payload: dict[str, Any]) -> FirstOrderMarkov:
+        """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
+        codec.require(payload, dict, "payload must be a JSON object")
+        if payload.get("learner") != "FirstOrderMarkov":
+            raise ValueError(f"payload holds {payload.get('learner')!r}, not 'FirstOrderMarkov'")
+        learner = cls()
+        events = codec.decode_event_table(payload)
+        for number, (event, successor, count, seen) in enumerate(
+            codec.require_int_rows(payload.get("edges"), 4, "edges")
+        ):
+            where = f"edge {number}"
+            source = codec.index_in(events, event, where)
+            target = codec.index_in(events, successor, where)
+            if count < 1:
+                raise ValueError(f"{where} has count {count} < 1")
+            successors = learner._edges.setdefault(source, {})
+            if target in successors:
+                raise ValueError(f"{where} repeats an edge")
+            successors[target] = [count, seen]
+            learner._size += 1
+        learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
+        return learner
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write a learner file (see :mod:`psl_gym.learners.codec`), atomically."""
+        codec.save_payload(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> FirstOrderMarkov:
+        """Read a 1MM learner file; ``FileFormatError`` naming the file and the problem."""
+        return codec.from_file(path, {"FirstOrderMarkov": cls})

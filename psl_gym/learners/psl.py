@@ -1,0 +1,428 @@
+"""Predictive Sequence Learning (the paper's Sect. 3, as DESIGN.md §1 settles it).
+
+The library is a trie of contexts keyed by the most recent event first: the node reached from
+the root by ``e_t, e_{t-1}, ...`` stands for the body ``(..., e_{t-1}, e_t)`` and holds the
+hypotheses with that body (one per head). The matching set of a history is every hypothesis
+on the path from the root along the history read backwards, so a learning step or a prediction
+costs O(length of the longest match), whatever the size of the library. Our own code rather
+than a library: no maintained package implements PSL.
+
+Per hypothesis the learner keeps its head in a list and its hits, misses and last-update stamp
+in typed arrays (indexed by the hypothesis number), which keeps a large library compact.
+"""
+
+from __future__ import annotations
+
+import os
+from array import array
+from collections.abc import Hashable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from psl_gym.learners import codec
+from psl_gym.learners.trace import LearnTrace, PassResult, checked_events
+
+CONFIDENCE_UPDATES = ("authors", "matching")
+
+
+@dataclass(frozen=True, slots=True)
+class Hypothesis:
+    """``body ⇒ head``: after the events ``body`` (oldest first), ``head`` comes next."""
+
+    body: tuple
+    head: Hashable
+    hits: int
+    misses: int
+    updated: int = 0  # the learner's clock at the last update (creation counts)
+
+    @property
+    def confidence(self) -> float:
+        return self.hits / (self.hits + self.misses)
+
+    def __str__(self) -> str:
+        return f"{''.join(map(str, self.body))}⇒{self.head} ({self.hits},{self.misses})"
+
+
+class _Node:
+    """One context of the trie: ``children`` by the event before it, hypothesis numbers."""
+
+    __slots__ = ("children", "hyps")
+
+    def __init__(self) -> None:
+        self.children: dict[Hashable, _Node] | None = None
+        self.hyps: list[int] = []
+
+    def child(self, event: Hashable) -> _Node:
+        """The child for ``event``, created when missing."""
+        if self.children is None:
+            self.children = {}
+        node = self.children.get(event)
+        if node is None:
+            node = self.children[event] = _Node()
+        return node
+
+
+class PSL:
+    """Predictive Sequence Learning: a library of hypotheses ``body ⇒ head``.
+
+    ``confidence_update="authors"`` (default) changes only the selected hypothesis' counts, as
+    the authors' implementation does; ``"matching"`` counts the occurrence of its body for every
+    matching hypothesis (the paper's c = s(X, I) / s(X)). ``max_length`` bounds the body length
+    (default: unbounded, the paper's "parameter-free"). Selection, in learning and prediction:
+    the longest match, then the most confident, then the most recently updated.
+
+    >>> psl = PSL()
+    >>> psl.learn("ABCCABCCABCC").errors
+    5
+    >>> sorted(str(h) for h in psl.hypotheses())
+    ['A⇒B (3,0)', 'BC⇒C (2,0)', 'B⇒C (3,0)', 'C⇒A (2,1)', 'C⇒C (1,1)']
+    >>> psl.predict("ABC"), psl.predict_sequence("AB", 4)
+    ('C', ['C', 'C', 'A', 'B'])
+    """
+
+    def __init__(self, max_length: int | None = None, confidence_update: str = "authors") -> None:
+        if max_length is not None and (
+            isinstance(max_length, bool) or not isinstance(max_length, int) or max_length < 1
+        ):
+            raise ValueError(f"max_length must be an integer >= 1 or None, got {max_length!r}")
+        if confidence_update not in CONFIDENCE_UPDATES:
+            raise ValueError(
+                f"confidence_update must be one of {CONFIDENCE_UPDATES}, got {confidence_update!r}"
+            )
+        self.max_length = max_length
+        self.confidence_update = confidence_update
+        self._root = _Node()
+        self._root.children = {}
+        self._heads: list[Hashable] = []
+        self._hits = array("q")
+        self._misses = array("q")
+        self._stamps = array("q")  # clock value of the last update
+        self._lengths = array("l")
+        self._clock = 0
+        self._length_sum = 0
+        self._longest = 0
+
+    def __len__(self) -> int:
+        return len(self._heads)
+
+    def __repr__(self) -> str:
+        return (
+            f"PSL(max_length={self.max_length!r}, "
+            f"confidence_update={self.confidence_update!r}) with {len(self)} hypotheses"
+        )
+
+    # -- selection -------------------------------------------------------------------------
+
+    def _select(self, hyps: list[int]) -> int:
+        """The most confident of one node's hypotheses, the most recently updated on ties."""
+        best = hyps[0]
+        if len(hyps) == 1:
+            return best
+        hits, misses, stamps = self._hits, self._misses, self._stamps
+        best_hits = hits[best]
+        best_total = best_hits + misses[best]
+        for h in hyps[1:]:
+            h_hits = hits[h]
+            h_total = h_hits + misses[h]
+            # h_hits / h_total vs best_hits / best_total, exactly
+            left, right = h_hits * best_total, best_hits * h_total
+            if left > right or (left == right and stamps[h] > stamps[best]):
+                best, best_hits, best_total = h, h_hits, h_total
+        return best
+
+    def _deepest(self, history: Sequence[Hashable], end: int) -> tuple[_Node | None, int]:
+        """The deepest node with hypotheses matching ``history[:end]``, and its depth."""
+        node = self._root.children.get(history[end - 1])
+        best, best_depth, depth, i = None, 0, 1, end - 2
+        while node is not None:
+            if node.hyps:
+                best, best_depth = node, depth
+            if i < 0 or node.children is None:
+                break
+            node = node.children.get(history[i])
+            depth += 1
+            i -= 1
+        return best, best_depth
+
+    def _path(self, history: Sequence[Hashable], end: int, depth: int) -> list[_Node]:
+        """The nodes matching ``history[:end]`` at depths 1..depth (they exist)."""
+        node = self._root
+        path = []
+        for i in range(end - 1, end - 1 - depth, -1):
+            node = node.children[history[i]]
+            path.append(node)
+        return path
+
+    # -- learning --------------------------------------------------------------------------
+
+    def _add(self, node: _Node, head: Hashable, length: int) -> None:
+        self._clock += 1
+        node.hyps.append(len(self._heads))
+        self._heads.append(head)
+        self._hits.append(1)
+        self._misses.append(0)
+        self._stamps.append(self._clock)
+        self._lengths.append(length)
+        self._length_sum += length
+        if length > self._longest:
+            self._longest = length
+
+    def _add_longer(self, path: list[_Node], events: list, t: int) -> None:
+        """After a wrong prediction of ``events[t]``: one element longer than h_c."""
+        event = events[t]
+        heads = self._heads
+        for depth in range(len(path), 0, -1):
+            if any(heads[h] == event for h in path[depth - 1].hyps):
+                break
+        else:
+            self._add(path[0], event, 1)  # no h_c: (e_t) ⇒ e_{t+1}
+            return
+        length = depth + 1
+        if length > t or (self.max_length is not None and length > self.max_length):
+            return  # the history is too short, or the body would be too long
+        self._add(path[depth - 1].child(events[t - length]), event, length)
+
+    def learn(self, sequence: Sequence[Hashable]) -> LearnTrace:
+        """Learn from one sequence (its history starts empty); the library persists."""
+        events = checked_events(sequence)
+        if self.confidence_update == "matching":
+            return self._learn_matching(events)
+        correct: list[bool] = []
+        sizes: list[int] = []
+        heads, hits, misses, stamps = self._heads, self._hits, self._misses, self._stamps
+        root_children = self._root.children
+        select = self._select
+        for t in range(1, len(events)):
+            event = events[t]
+            # the walk of _deepest, inlined: this loop is the hot path
+            node = root_children.get(events[t - 1])
+            best, best_depth, depth, i = None, 0, 1, t - 2
+            while node is not None:
+                if node.hyps:
+                    best, best_depth = node, depth
+                if i < 0:
+                    break
+                children = node.children
+                if children is None:
+                    break
+                node = children.get(events[i])
+                depth += 1
+                i -= 1
+            if best is None:  # nothing matches: (e_t) ⇒ e_{t+1}
+                self._add(self._root.child(events[t - 1]), event, 1)
+                correct.append(False)
+            else:
+                hyps = best.hyps
+                h = hyps[0] if len(hyps) == 1 else select(hyps)
+                self._clock += 1
+                stamps[h] = self._clock
+                if heads[h] == event:
+                    hits[h] += 1
+                    correct.append(True)
+                else:
+                    misses[h] += 1
+                    self._add_longer(self._path(events, t, best_depth), events, t)
+                    correct.append(False)
+            sizes.append(len(heads))
+        return LearnTrace(correct=correct, sizes=sizes, events=len(events))
+
+    def _learn_matching(self, events: list) -> LearnTrace:
+        """``learn`` with every matching hypothesis counting its body's occurrence."""
+        correct: list[bool] = []
+        sizes: list[int] = []
+        heads, hits, misses, stamps = self._heads, self._hits, self._misses, self._stamps
+        for t in range(1, len(events)):
+            event = events[t]
+            best, best_depth = self._deepest(events, t)
+            if best is None:
+                self._add(self._root.child(events[t - 1]), event, 1)
+                correct.append(False)
+                sizes.append(len(heads))
+                continue
+            right = heads[self._select(best.hyps)] == event
+            path = self._path(events, t, best_depth)
+            for node in path:  # shortest first, each node's hypotheses in creation order
+                for h in node.hyps:
+                    self._clock += 1
+                    stamps[h] = self._clock
+                    if heads[h] == event:
+                        hits[h] += 1
+                    else:
+                        misses[h] += 1
+            if not right:
+                self._add_longer(path, events, t)
+            correct.append(right)
+            sizes.append(len(heads))
+        return LearnTrace(correct=correct, sizes=sizes, events=len(events))
+
+    def train_until(
+        self,
+        sequences: Iterable[Sequence[Hashable]],
+        target_accuracy: float = 0.98,
+        max_passes: int = 50,
+    ) -> list[PassResult]:
+        """Pass over all ``sequences`` (each its own history) until a pass is accurate enough.
+
+        The paper trained "until it could predict about 98% of the demonstrated data
+        correctly". Returns one result per pass; the last one reached the target unless
+        ``max_passes`` ran out.
+
+        >>> [(r.errors, r.predictions) for r in PSL().train_until(["ABAB", "ABAB"])]
+        [(2, 6), (0, 6)]
+        """
+        if max_passes < 1:
+            raise ValueError(f"max_passes must be >= 1, got {max_passes!r}")
+        sequences = [checked_events(sequence) for sequence in sequences]
+        results: list[PassResult] = []
+        for pass_index in range(max_passes):
+            traces = [self.learn(sequence) for sequence in sequences]
+            result = PassResult(
+                pass_index=pass_index,
+                events=sum(trace.events for trace in traces),
+                predictions=sum(trace.predictions for trace in traces),
+                errors=sum(trace.errors for trace in traces),
+                size=len(self),
+            )
+            results.append(result)
+            if result.accuracy >= target_accuracy:
+                break
+        return results
+
+    # -- prediction ------------------------------------------------------------------------
+
+    def predict(self, history: Sequence[Hashable]) -> Hashable | None:
+        """The next event after ``history`` (oldest first), or None when nothing matches."""
+        if len(history) == 0:
+            return None
+        try:
+            best, _ = self._deepest(history, len(history))
+        except TypeError:
+            checked_events(history)  # names the unhashable event
+            raise
+        return None if best is None else self._heads[self._select(best.hyps)]
+
+    def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
+        """``n`` events ahead (Sect. 3.2): append each prediction and predict again.
+
+        Stops early when nothing matches."""
+        extended = list(history)
+        predicted: list[Hashable] = []
+        for _ in range(n):
+            event = self.predict(extended)
+            if event is None:
+                break
+            predicted.append(event)
+            extended.append(event)
+        return predicted
+
+    # -- inspection ------------------------------------------------------------------------
+
+    def _walk(self) -> Iterator[tuple[tuple, _Node]]:
+        """Every node with its body (oldest first), parents before children."""
+        stack = [((event,), node) for event, node in self._root.children.items()]
+        stack.reverse()
+        while stack:
+            body, node = stack.pop()
+            yield body, node
+            if node.children:
+                children = [((event, *body), child) for event, child in node.children.items()]
+                stack.extend(reversed(children))
+
+    def hypotheses(self) -> Iterator[Hypothesis]:
+        """Every hypothesis of the library (in trie order)."""
+        for body, node in self._walk():
+            for h in node.hyps:
+                yield Hypothesis(
+                    body, self._heads[h], self._hits[h], self._misses[h], self._stamps[h]
+                )
+
+    def stats(self) -> dict[str, float]:
+        """``size``, ``mean_length`` and ``max_length`` of the hypotheses (bodies)."""
+        size = len(self)
+        return {
+            "size": size,
+            "mean_length": self._length_sum / size if size else 0.0,
+            "max_length": self._longest,
+        }
+
+    # -- files -----------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able payload; ``ValueError`` naming an event that cannot be stored.
+
+        ``nodes``: rows ``[parent, event]`` (node numbers from 1; 0 is the root; a parent comes
+        before its children; ``event`` indexes ``events``: the event before the parent's body).
+        ``hypotheses``: rows ``[node, head, hits, misses, updated]``.
+        """
+        table = codec.EventTable()
+        numbers: dict[int, int] = {id(self._root): 0}
+        nodes: list[list[int]] = []
+        rows: list[list[int]] = []
+        stack = [(self._root, 0)]
+        while stack:
+            node, number = stack.pop()
+            for h in node.hyps:
+                rows.append(
+                    [number, table(self._heads[h]), self._hits[h], self._misses[h], self._stamps[h]]
+                )
+            for event, child in (node.children or {}).items():
+                nodes.append([number, table(event)])
+                numbers[id(child)] = len(nodes)
+                stack.append((child, len(nodes)))
+        return {
+            "learner": "PSL",
+            "max_length": self.max_length,
+            "confidence_update": self.confidence_update,
+            "clock": self._clock,
+            "events": table.events,
+            "nodes": nodes,
+            "hypotheses": rows,
+        }
+
+    @classmethod
+    def from_dict(cls, payload: dict[str, Any]) -> PSL:
+        """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
+        codec.require(payload, dict, "payload must be a JSON object")
+        if payload.get("learner") != "PSL":
+            raise ValueError(f"payload holds learner {payload.get('learner')!r}, not 'PSL'")
+        learner = cls(payload.get("max_length"), payload.get("confidence_update", "authors"))
+        events = codec.decode_event_table(payload)
+        nodes = [learner._root]
+        depths = [0]
+        for number, (parent, event) in enumerate(
+            codec.require_int_rows(payload.get("nodes"), 2, "nodes")
+        ):
+            if not 0 <= parent <= number:
+                raise ValueError(f"node {number + 1} has parent {parent}, which is not before it")
+            key = codec.index_in(events, event, f"node {number + 1}")
+            parent_node = nodes[parent]
+            if parent_node.children and key in parent_node.children:
+                raise ValueError(f"node {number + 1} repeats a child of node {parent}")
+            nodes.append(parent_node.child(key))
+            depths.append(depths[parent] + 1)
+        for number, (node, head, hits, misses, stamp) in enumerate(
+            codec.require_int_rows(payload.get("hypotheses"), 5, "hypotheses")
+        ):
+            where = f"hypothesis {number}"
+            target = codec.index_in(nodes, node, where)
+            if node == 0:
+                raise ValueError(f"{where} has an empty body (node 0 is the root)")
+            head_event = codec.index_in(events, head, where)
+            if hits < 0 or misses < 0 or hits + misses < 1:
+                raise ValueError(f"{where} has impossible counts hits={hits}, misses={misses}")
+            if any(learner._heads[h] == head_event for h in target.hyps):
+                raise ValueError(f"{where} repeats the head of another hypothesis of its body")
+            learner._add(target, head_event, depths[node])
+            learner._hits[-1], learner._misses[-1], learner._stamps[-1] = hits, misses, stamp
+        clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
+        learner._clock = max([clock, *learner._stamps])
+        return learner
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write a learner file (see :mod:`psl_gym.learners.codec`), atomically."""
+        codec.save_payload(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PSL:
+        """Read a PSL learner file; ``FileFormatError`` naming the file and the problem."""
+        return codec.from_file(path, {"PSL": cls})
