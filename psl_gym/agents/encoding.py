@@ -1,0 +1,117 @@
+"""Events for PSL: thresholded IR observations and native wheel-speed actions (DESIGN.md §3).
+
+The paper's only design bias is thresholding each of the 8 proximity readings into far, medium
+or close; an action is the pair of integer wheel speeds actually sent to the robot. Both kinds of
+event are tuples of ints (so a PSL library stays a plain JSON file) and they never collide: an
+observation event has 8 elements, an action event 2.
+
+A Minari episode holds observations ``o_0..o_T`` (``o_0`` from ``reset``) and actions
+``a_0..a_{T-1}`` (``a_k`` taken after seeing ``o_k``). Its event sequence is
+
+    η = (y_0, u_1, y_1, u_2, y_2, ..., u_T, y_T)   with y_k = obs(o_k), u_{k+1} = act(a_k),
+
+so at stage k the agent predicts the action u_k from a history that ends with the observation
+y_{k-1}, as in the paper's Sect. 4 (its first stage is predicted from the reset observation).
+
+>>> encoder = EventEncoder()
+>>> encoder.observation_event([0, 150, 199, 200, 499, 500, 1023, 30])
+(0, 0, 0, 1, 1, 2, 2, 0)
+>>> encoder.episode_events([[0] * 8, [600] * 8], [[0.5, -0.5]], max_speed=20)
+[(0, 0, 0, 0, 0, 0, 0, 0), (10, -10), (2, 2, 2, 2, 2, 2, 2, 2)]
+>>> is_action_event((10, -10)), is_action_event((0,) * 8)
+(True, False)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from psl_gym.envs.spaces import IR_MAX_READING, NUM_IR_SENSORS, native_speeds
+
+FAR, MEDIUM, CLOSE = 0, 1, 2
+
+# Defaults from the IR response to a white surface (DESIGN.md §4): 275 at 30 mm, 190 at 40 mm,
+# 1000 at 10 mm, 450 at 20 mm. "Medium" from 200 (about 38 mm) keeps the far residual of
+# 20-150 (plus 10 % noise) reliably "far"; "close" from 500 (about 19 mm) is a wall or
+# cylinder within two centimetres: the paper's "distances of a few centimeters".
+DEFAULT_MEDIUM_THRESHOLD = 200.0  # raw IR reading, inclusive
+DEFAULT_CLOSE_THRESHOLD = 500.0  # raw IR reading, inclusive
+
+ObservationEvent = tuple[int, ...]  # 8 levels in {FAR, MEDIUM, CLOSE}
+ActionEvent = tuple[int, int]  # (left, right) native speed units (8 mm/s each)
+Event = ObservationEvent | ActionEvent
+
+
+def is_action_event(event: object) -> bool:
+    """Whether ``event`` is an action event (a pair of wheel speeds)."""
+    return isinstance(event, tuple) and len(event) == 2
+
+
+def action_event(speeds: Sequence[int]) -> ActionEvent:
+    """The action event of native wheel speeds ``(left, right)``."""
+    left, right = speeds
+    return int(left), int(right)
+
+
+@dataclass(frozen=True)
+class EventEncoder:
+    """Turns raw IR readings into observation events; its thresholds belong to the agent."""
+
+    medium_threshold: float = DEFAULT_MEDIUM_THRESHOLD
+    close_threshold: float = DEFAULT_CLOSE_THRESHOLD
+
+    def __post_init__(self) -> None:
+        if not 0 < self.medium_threshold < self.close_threshold <= IR_MAX_READING:
+            raise ValueError(
+                f"IR thresholds must satisfy 0 < medium < close <= {IR_MAX_READING}, got "
+                f"medium={self.medium_threshold!r}, close={self.close_threshold!r}"
+            )
+
+    def observation_levels(self, observations: Any) -> np.ndarray:
+        """Levels (0 far, 1 medium, 2 close) of readings shaped ``(..., 8)``."""
+        readings = np.asarray(observations, dtype=np.float64)
+        if readings.ndim == 0 or readings.shape[-1] != NUM_IR_SENSORS:
+            raise ValueError(
+                f"an observation must have {NUM_IR_SENSORS} IR readings, got shape {readings.shape}"
+            )
+        if not np.all(np.isfinite(readings)):
+            raise ValueError(f"IR readings must be finite, got {observations!r}")
+        levels = (readings >= self.medium_threshold).astype(np.int64)
+        return levels + (readings >= self.close_threshold)
+
+    def observation_event(self, observation: Any) -> ObservationEvent:
+        """The event of one observation (8 raw readings)."""
+        levels = self.observation_levels(observation)
+        if levels.ndim != 1:
+            raise ValueError(f"expected one observation, got shape {levels.shape}")
+        return tuple(int(level) for level in levels)
+
+    def episode_events(self, observations: Any, actions: Any, max_speed: int) -> list[Event]:
+        """The event sequence ``(y_0, u_1, y_1, ..., u_T, y_T)`` of one episode (module doc).
+
+        ``actions`` are the env's normalized actions; ``max_speed`` the env's, to recover the
+        native speeds it sent.
+        """
+        levels = self.observation_levels(observations)
+        actions = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
+        if levels.ndim != 2 or len(levels) != len(actions) + 1:
+            raise ValueError(
+                f"an episode needs one more observation than actions, got {levels.shape[0]} "
+                f"observations and {len(actions)} actions"
+            )
+        events: list[Event] = [tuple(int(v) for v in levels[0])]
+        for action, level_row in zip(actions, levels[1:], strict=True):
+            events.append(action_event(native_speeds(action, max_speed)))
+            events.append(tuple(int(v) for v in level_row))
+        return events
+
+    def to_dict(self) -> dict[str, float]:
+        return {"medium_threshold": self.medium_threshold, "close_threshold": self.close_threshold}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EventEncoder:
+        return cls(float(data["medium_threshold"]), float(data["close_threshold"]))

@@ -1,0 +1,246 @@
+"""The PSL agent: learns a hypothesis library from demonstrations and drives by predicting.
+
+At each stage the agent appends the observation event to its history and asks PSL for the next
+event; that is the action it sends (paper Sect. 4). The chosen action is appended too, so the
+history is the stage sequence ``(y_0, u_1, y_1, ...)`` of :mod:`psl_gym.agents.encoding`.
+
+Fallback: when PSL predicts nothing (no hypothesis matches: an observation never seen in the
+demonstrations, the paper's "situations where it had no training data") or predicts a
+non-action event, the agent repeats its last action (stop, ``(0, 0)``, at an episode's first
+stage) and counts a *no-match*. Repeating keeps the robot moving into known situations, where
+stopping would freeze it in front of the unknown observation for good.
+
+It follows Stable-Baselines3's ``predict`` so ``evaluate_policy`` works unchanged: batched
+observations ``(n, 8)`` carry one :class:`EnvMemory` per env in ``state``; ``episode_start``
+clears it. The history is capped at the longest hypothesis body, so a step costs the same at
+the end of a long episode as at its start.
+
+>>> agent = PSLAgent()
+>>> agent.fit([[(0,) * 8, (5, 5), (1,) * 8, (0, 0), (0,) * 8]])[-1].accuracy
+1.0
+>>> agent.predict(np.zeros(8), episode_start=np.array([True]))[0]
+array([0.25, 0.25], dtype=float32)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from psl_gym.agents.encoding import ActionEvent, Event, EventEncoder, is_action_event
+from psl_gym.envs.spaces import DEFAULT_MAX_SPEED, check_max_speed, normalized_action
+from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
+from psl_gym.learners import PSL
+
+AGENT_FILE_FORMAT = "psl-agent"
+AGENT_FILE_VERSION = 1
+STOP: ActionEvent = (0, 0)
+
+
+@dataclass(frozen=True)
+class EnvMemory:
+    """One env's recent stage history, last action and no-match count (SB3's ``state``)."""
+
+    history: tuple[Event, ...] = ()
+    last_action: ActionEvent = STOP
+    no_match: int = 0
+
+
+class PSLAgent:
+    """A PSL library, the encoder it was trained with, and the robot it was trained for."""
+
+    def __init__(
+        self,
+        library: PSL | None = None,
+        *,
+        encoder: EventEncoder | None = None,
+        max_speed: int = DEFAULT_MAX_SPEED,
+        env_ids: Sequence[str] = (),
+        observation_space: spaces.Space | None = None,
+        action_space: spaces.Space | None = None,
+        training: dict[str, Any] | None = None,
+    ) -> None:
+        self.library = library if library is not None else PSL()
+        self.encoder = encoder or EventEncoder()
+        self.max_speed = check_max_speed(max_speed)
+        self.env_ids = list(env_ids)  # the envs the demonstrations were recorded on
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.training = dict(training or {})  # Table 1 figures of the last fit
+        self.no_match_count = 0  # total fallbacks since the agent was made or loaded
+        self._refresh_history_cap()
+
+    # ----------------------------------------------------------------- learning
+
+    @classmethod
+    def from_datasets(
+        cls,
+        dataset_ids: Sequence[str],
+        *,
+        encoder: EventEncoder | None = None,
+        target_accuracy: float = 0.98,
+        max_passes: int = 50,
+        max_length: int | None = None,
+    ) -> PSLAgent:
+        """Train on every episode of the Minari datasets ``dataset_ids`` (each its own sequence)."""
+        from psl_gym.recording import load_demonstrations
+
+        demos = load_demonstrations(dataset_ids)
+        agent = cls(
+            PSL(max_length=max_length),
+            encoder=encoder,
+            max_speed=demos.max_speed,
+            env_ids=demos.env_ids,
+            observation_space=demos.observation_space,
+            action_space=demos.action_space,
+        )
+        sequences = [
+            agent.encoder.episode_events(episode.observations, episode.actions, speed)
+            for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
+        ]
+        agent.fit(sequences, target_accuracy=target_accuracy, max_passes=max_passes)
+        agent.training["datasets"] = list(dataset_ids)
+        agent.training["episodes"] = len(sequences)
+        return agent
+
+    def fit(
+        self,
+        sequences: Iterable[Sequence[Event]],
+        *,
+        target_accuracy: float = 0.98,
+        max_passes: int = 50,
+    ) -> list[Any]:
+        """Train PSL on event sequences until a pass predicts ``target_accuracy`` of the events.
+
+        Returns PSL's per-pass results (``.events``, ``.errors``, ``.accuracy``).
+        """
+        sequences = [list(sequence) for sequence in sequences]
+        passes = self.library.train_until(
+            sequences, target_accuracy=target_accuracy, max_passes=max_passes
+        )
+        self.training.update(
+            training_events=sum(len(sequence) for sequence in sequences),
+            passes=len(passes),
+            final_accuracy=float(passes[-1].accuracy) if passes else None,
+            target_accuracy=target_accuracy,
+        )
+        self._refresh_history_cap()
+        return passes
+
+    def statistics(self) -> dict[str, Any]:
+        """The paper's Table 1 figures: training events, library size, mean hypothesis length."""
+        stats = self.library.stats()
+        return {
+            "training_events": self.training.get("training_events", 0),
+            "library_size": stats["size"],
+            "mean_length": stats["mean_length"],
+            "max_length": stats["max_length"],
+            "passes": self.training.get("passes", 0),
+            "final_accuracy": self.training.get("final_accuracy"),
+        }
+
+    def _refresh_history_cap(self) -> None:
+        # PSL only reads the last (longest body) events of a history.
+        self._history_cap = max(int(self.library.stats()["max_length"]), 1)
+
+    # ------------------------------------------------------------------ acting
+
+    def act(self, memory: EnvMemory, observation: Any) -> tuple[ActionEvent, EnvMemory]:
+        """One stage for one env: the native speeds to send and the updated memory."""
+        history = (*memory.history, self.encoder.observation_event(observation))
+        history = history[-self._history_cap :]
+        predicted = self.library.predict(history)
+        no_match = memory.no_match
+        if is_action_event(predicted):
+            action = (int(predicted[0]), int(predicted[1]))
+        else:
+            action = memory.last_action
+            no_match += 1
+            self.no_match_count += 1
+        history = (*history, action)[-self._history_cap :]
+        return action, EnvMemory(history, action, no_match)
+
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[EnvMemory, ...] | None = None,
+        episode_start: Any = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[EnvMemory, ...]]:
+        """SB3's ``predict``: ``(action, state)``; batched when ``observation`` is ``(n, 8)``.
+
+        PSL is deterministic, so ``deterministic`` changes nothing.
+        """
+        observations = np.asarray(observation, dtype=np.float64)
+        batched = observations.ndim == 2
+        observations = observations.reshape(-1, observations.shape[-1])
+        count = len(observations)
+        memories = list(state) if state is not None else [EnvMemory()] * count
+        if len(memories) != count:
+            raise ValueError(f"state holds {len(memories)} envs, observation has {count}")
+        if episode_start is not None:
+            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (count,))
+            memories = [
+                EnvMemory() if start else m for m, start in zip(memories, starts, strict=True)
+            ]
+        actions = np.empty((count, 2), dtype=np.float32)
+        for index in range(count):
+            speeds, memories[index] = self.act(memories[index], observations[index])
+            actions[index] = normalized_action(speeds, self.max_speed)
+        return (actions if batched else actions[0]), tuple(memories)
+
+    # ------------------------------------------------------------------- files
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
+        from minari.serialization import serialize_space
+
+        write_json_atomic(
+            path,
+            {
+                "library": self.library.to_dict(),
+                "encoder": self.encoder.to_dict(),
+                "max_speed": self.max_speed,
+                "env_ids": self.env_ids,
+                "observation_space": _space_to_json(serialize_space, self.observation_space),
+                "action_space": _space_to_json(serialize_space, self.action_space),
+                "training": self.training,
+            },
+            file_format=AGENT_FILE_FORMAT,
+            version=AGENT_FILE_VERSION,
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PSLAgent:
+        """Read a file written by :meth:`save`; raises ``FileFormatError`` naming the problem."""
+        from minari.serialization import deserialize_space
+
+        document = read_json(path, file_format=AGENT_FILE_FORMAT, versions={AGENT_FILE_VERSION})
+        try:
+            return cls(
+                PSL.from_dict(document["library"]),
+                encoder=EventEncoder.from_dict(document["encoder"]),
+                max_speed=document["max_speed"],
+                env_ids=document["env_ids"],
+                observation_space=_space_from_json(
+                    deserialize_space, document["observation_space"]
+                ),
+                action_space=_space_from_json(deserialize_space, document["action_space"]),
+                training=document["training"],
+            )
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
+            raise FileFormatError(path, problem) from None
+
+
+def _space_to_json(serialize: Any, space: spaces.Space | None) -> str | None:
+    return None if space is None else serialize(space)
+
+
+def _space_from_json(deserialize: Any, text: str | None) -> spaces.Space | None:
+    return None if text is None else deserialize(text)

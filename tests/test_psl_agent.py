@@ -1,0 +1,184 @@
+"""The PSL agent: acting on a learned library, the fallback, SB3's predict, its file."""
+
+import gzip
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from psl_gym.agents import PSLAgent, load_agent
+from psl_gym.agents.encoding import EventEncoder
+from psl_gym.agents.psl_agent import EnvMemory
+from psl_gym.envs.spaces import action_space, native_speeds, observation_space
+from psl_gym.fileio import FileFormatError
+
+FAR, NEAR, WALL = [20.0] * 8, [300.0] * 8, [900.0] * 8
+Y_FAR, Y_NEAR, Y_WALL = (0,) * 8, (1,) * 8, (2,) * 8
+
+
+class ReplayEnv(gym.Env):
+    """Shows a fixed sequence of IR readings whatever the robot does; records the commands."""
+
+    def __init__(self, readings):
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.readings = np.asarray(readings, dtype=np.float32)
+        self.commands = []
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.stage = 0
+        return self.readings[0], {}
+
+    def step(self, action):
+        self.commands.append(native_speeds(action, 20))
+        self.stage += 1
+        done = self.stage == len(self.readings) - 1
+        return self.readings[self.stage], 1.0, done, False, {}
+
+
+def demo_events():
+    """Drive at the wall, stop, then the same observation twice: PSL needs the history."""
+    return [Y_FAR, (20, 20), Y_NEAR, (10, 10), Y_WALL, (0, 0), Y_WALL, (-10, 10), Y_WALL]
+
+
+def trained_agent(**kwargs):
+    agent = PSLAgent(**kwargs)
+    agent.fit([demo_events()], target_accuracy=1.0)
+    return agent
+
+
+def test_the_agent_repeats_a_demonstration_on_the_same_observations():
+    agent = trained_agent()
+    env = ReplayEnv([FAR, NEAR, WALL, WALL, WALL])
+    observation, _ = env.reset(seed=0)
+    state, start, done = None, np.array([True]), False
+    while not done:
+        action, state = agent.predict(observation, state=state, episode_start=start)
+        start = np.array([False])
+        observation, _, done, _, _ = env.step(action)
+    assert env.commands == [(20, 20), (10, 10), (0, 0), (-10, 10)]
+    assert agent.no_match_count == 0 and state[0].no_match == 0
+
+
+def test_table_1_statistics_describe_the_training():
+    agent = trained_agent()
+    stats = agent.statistics()
+    assert stats["training_events"] == len(demo_events())
+    assert stats["library_size"] == len(agent.library) > 0
+    assert 1 <= stats["mean_length"] <= stats["max_length"]
+    assert stats["final_accuracy"] == 1.0 and stats["passes"] >= 1
+
+
+def test_an_unseen_observation_repeats_the_last_action_and_is_counted():
+    agent = trained_agent()
+    memory = EnvMemory()
+    action, memory = agent.act(memory, FAR)
+    assert action == (20, 20)
+    unseen = [0, 0, 0, 0, 1023, 1023, 0, 0]
+    action, memory = agent.act(memory, unseen)
+    assert action == (20, 20)
+    assert memory.no_match == 1 and agent.no_match_count == 1
+
+
+def test_with_nothing_to_repeat_the_fallback_stops():
+    action, memory = PSLAgent().act(EnvMemory(), FAR)  # empty library
+    assert action == (0, 0) and memory.no_match == 1
+
+
+def test_a_predicted_observation_is_not_sent_as_an_action():
+    agent = PSLAgent()
+    agent.fit([[Y_FAR, Y_NEAR]], target_accuracy=1.0)  # (far) => near: not an action
+    assert agent.library.predict([Y_FAR]) == Y_NEAR
+    action, memory = agent.act(EnvMemory(last_action=(5, 5)), FAR)
+    assert action == (5, 5) and memory.no_match == 1
+
+
+def test_batched_predict_keeps_one_history_per_env():
+    agent = trained_agent()
+    walls = np.array([WALL, WALL], dtype=np.float32)
+    # env 0 has just approached the wall, env 1 has already stopped at it once
+    _, state = agent.predict(np.array([FAR, FAR]), episode_start=np.array([True, True]))
+    _, state = agent.predict(np.array([NEAR, NEAR]), state=state)
+    _, state = agent.predict(walls, state=state)
+    actions, state = agent.predict(walls, state=state, episode_start=np.array([False, True]))
+    assert actions.shape == (2, 2) and actions.dtype == np.float32
+    assert native_speeds(actions[0], 20) == (-10, 10)  # the turn after the stop
+    assert state[1].history == (Y_WALL, state[1].last_action)  # env 1 started afresh
+
+
+def test_unbatched_predict_returns_one_action():
+    action, state = trained_agent().predict(np.array(FAR))
+    assert action.shape == (2,) and native_speeds(action, 20) == (20, 20) and len(state) == 1
+
+
+def test_the_history_is_capped_at_the_longest_hypothesis():
+    agent = trained_agent()
+    longest = agent.statistics()["max_length"]
+    memory = EnvMemory()
+    for _ in range(50):
+        _, memory = agent.act(memory, WALL)
+    assert len(memory.history) == longest
+
+
+def test_a_state_of_another_batch_size_is_refused():
+    _, state = trained_agent().predict(np.array([FAR]))
+    with pytest.raises(ValueError, match="state holds 1"):
+        trained_agent().predict(np.array([FAR, FAR]), state=state)
+
+
+def test_save_and_load_keep_library_encoder_speed_and_spaces(tmp_path):
+    agent = trained_agent(
+        encoder=EventEncoder(150, 450),
+        max_speed=40,
+        env_ids=["KheperaLoad-v0"],
+        observation_space=observation_space(),
+        action_space=action_space(),
+    )
+    path = tmp_path / "agent.json.gz"
+    agent.save(path)
+    loaded = PSLAgent.load(path)
+    assert loaded.encoder == agent.encoder and loaded.max_speed == 40
+    assert loaded.env_ids == ["KheperaLoad-v0"]
+    assert loaded.observation_space == observation_space()
+    assert loaded.action_space == action_space()
+    assert loaded.statistics() == agent.statistics()
+    for readings in ([FAR], [FAR, NEAR, WALL, WALL]):
+        memory_a, memory_b = EnvMemory(), EnvMemory()
+        for observation in readings:
+            action_a, memory_a = agent.act(memory_a, observation)
+            action_b, memory_b = loaded.act(memory_b, observation)
+            assert action_a == action_b
+    assert isinstance(load_agent(path), PSLAgent)
+
+
+def test_a_corrupt_agent_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "agent.json.gz"
+    trained_agent().save(path)
+    document = json.loads(gzip.decompress(path.read_bytes()))
+    document["library"]["hypotheses"] = "garbage"
+    path.write_bytes(gzip.compress(json.dumps(document).encode()))
+    with pytest.raises(FileFormatError, match="damaged PSL agent"):
+        PSLAgent.load(path)
+    junk = tmp_path / "junk.bin"
+    junk.write_bytes(b"\x00\x01 not an agent")
+    with pytest.raises(FileFormatError, match="junk.bin"):
+        load_agent(junk)
+    with pytest.raises(FileFormatError, match="no such file"):
+        load_agent(tmp_path / "missing.json")
+
+
+def test_sb3_evaluate_policy_accepts_the_agent():
+    evaluation = pytest.importorskip(
+        "stable_baselines3.common.evaluation", reason="stable-baselines3 is not installed"
+    )
+    from stable_baselines3.common.monitor import Monitor
+
+    agent = trained_agent()
+    env = Monitor(ReplayEnv([FAR, NEAR, WALL, WALL, WALL]))
+    rewards, lengths = evaluation.evaluate_policy(
+        agent, env, n_eval_episodes=3, return_episode_rewards=True
+    )
+    assert lengths == [4, 4, 4] and rewards == [4.0, 4.0, 4.0]
+    assert agent.no_match_count == 0
