@@ -1,0 +1,178 @@
+"""Recording demonstrations to Minari and reading them back (a tiny stand-in env, no physics)."""
+
+import gymnasium as gym
+import minari
+import numpy as np
+import pytest
+
+from psl_gym.agents.encoding import EventEncoder
+from psl_gym.envs.spaces import action_space, native_speeds, observation_space
+from psl_gym.recording import (
+    DatasetWriter,
+    EpisodeRecorder,
+    InputError,
+    check_dataset_env,
+    load_dataset,
+    load_demonstrations,
+    record_dataset,
+    run_episode,
+)
+
+FAKE_ID = "PslGymFakeCorridor-v0"
+WALL_X_MM = 200.0
+
+
+class FakeCorridorEnv(gym.Env):
+    """A robot on a line facing a wall: the front sensors rise as it nears; the Khepera's spaces."""
+
+    def __init__(self, max_speed=20, render_mode=None):
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.max_speed = max_speed
+        self.render_mode = render_mode
+
+    def _observation(self):
+        gap_mm = max(WALL_X_MM - self.x_mm, 1.0)
+        front = min(1023.0, 10_000.0 / gap_mm)
+        return np.array([20, 20, front, front, 20, 20, 20, 20], dtype=np.float32)
+
+    def _info(self, command=(0, 0)):
+        done = bool(WALL_X_MM - self.x_mm < 25 and command == (0, 0))
+        return {
+            "is_success": done,
+            "phase": "done" if done else "approach",
+            "pose": (self.x_mm, 0.0, 0.0),
+            "carrying": False,
+            "collision": bool(self.x_mm >= WALL_X_MM),
+            "command": command,
+            "reward_terms": {"progress": float(self.x_mm)},
+        }
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x_mm = float(self.np_random.uniform(0, 40))
+        return self._observation(), self._info()
+
+    def step(self, action):
+        command = native_speeds(action, self.max_speed)
+        self.x_mm = min(self.x_mm + 0.8 * (command[0] + command[1]) / 2, WALL_X_MM)
+        info = self._info(command)
+        return self._observation(), float(info["is_success"]), info["is_success"], False, info
+
+    def render(self):
+        return np.zeros((60, 80, 3), dtype=np.uint8)
+
+
+class DriveToWall:
+    """A scripted demonstrator: full speed, then slow, then stop in front of the wall."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        front = float(np.asarray(observation)[2])
+        speed = 1.0 if front < 150 else 0.5 if front < 400 else 0.0
+        return np.array([speed, speed], dtype=np.float32), state
+
+
+@pytest.fixture()
+def datasets_path(tmp_path, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    if FAKE_ID not in gym.registry:
+        gym.register(FAKE_ID, entry_point=f"{__name__}:FakeCorridorEnv", max_episode_steps=80)
+    return tmp_path / "datasets"
+
+
+def test_a_recording_round_trips_through_minari(datasets_path):
+    dataset = record_dataset(
+        FAKE_ID, "fake/wall-v0", episodes=3, seed=7, agent=DriveToWall(), progress=False
+    )
+    assert (datasets_path / "fake" / "wall-v0").is_dir()
+    loaded = load_dataset("fake/wall-v0")
+    assert loaded.total_episodes == 3 == dataset.total_episodes
+    env = loaded.recover_environment()
+    assert env.spec.id == FAKE_ID and env.observation_space == observation_space()
+    replay = run_episode(gym.make(FAKE_ID), DriveToWall(), seed=8)  # the second episode
+    episode = loaded[1]
+    np.testing.assert_array_equal(episode.observations, np.stack(replay.observations))
+    np.testing.assert_array_equal(episode.actions, np.stack(replay.actions))
+    assert len(episode.observations) == len(episode.actions) + 1
+    assert episode.infos["pose"].shape == (len(episode.observations), 3)
+    assert episode.infos["command"].shape == (len(episode.observations), 2)
+    assert episode.infos["is_success"][-1] and not episode.infos["is_success"][0]
+    assert [p.decode() for p in episode.infos["phase"][[0, -1]]] == ["approach", "done"]
+    assert episode.infos["reward_terms"]["progress"].shape == (len(episode.observations),)
+    assert loaded.storage.get_episode_metadata([1]).__next__()["seed"] == 8
+
+
+def test_an_existing_dataset_needs_overwrite(datasets_path):
+    record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
+    with pytest.raises(InputError, match="already exists.*--overwrite"):
+        record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
+    record_dataset(
+        FAKE_ID, "wall-v0", episodes=2, agent=DriveToWall(), overwrite=True, progress=False
+    )
+    assert load_dataset("wall-v0").total_episodes == 2
+
+
+def test_an_interrupted_recording_keeps_the_completed_episodes(datasets_path):
+    class InterruptedDemonstrator(DriveToWall):
+        episodes = 0
+
+        def reset(self):
+            InterruptedDemonstrator.episodes += 1
+            if InterruptedDemonstrator.episodes == 3:
+                raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        record_dataset(
+            FAKE_ID, "wall-v0", episodes=5, agent=InterruptedDemonstrator(), progress=False
+        )
+    assert load_dataset("wall-v0").total_episodes == 2
+
+
+@pytest.mark.parametrize("bad_id", ["no-version", "bad id-v0"])
+def test_a_malformed_dataset_id_is_refused_before_recording(datasets_path, bad_id):
+    with pytest.raises(InputError, match="bad dataset id"):
+        record_dataset(FAKE_ID, bad_id, episodes=1, agent=DriveToWall(), progress=False)
+
+
+def test_missing_datasets_and_unknown_envs_are_clear_errors(datasets_path):
+    with pytest.raises(InputError, match="no dataset 'nothing-v0'.*psl-gym record"):
+        load_dataset("nothing-v0")
+    with pytest.raises(InputError, match="unknown env id 'NoSuchEnv-v0'"):
+        record_dataset("NoSuchEnv-v0", "x-v0", episodes=1, agent=DriveToWall())
+
+
+def test_demonstrations_carry_episodes_and_recording_settings(datasets_path):
+    record_dataset(FAKE_ID, "a-v0", episodes=2, agent=DriveToWall(), progress=False)
+    record_dataset(
+        FAKE_ID,
+        "b-v0",
+        episodes=1,
+        agent=DriveToWall(),
+        env_kwargs={"max_speed": 40},
+        progress=False,
+    )
+    demos = load_demonstrations(["a-v0", "b-v0"])
+    assert len(demos.episodes) == 3 and demos.max_speeds == [20, 20, 40]
+    assert demos.env_ids == [FAKE_ID] and demos.max_speed == 40
+    events = EventEncoder().episode_events(
+        demos.episodes[2].observations, demos.episodes[2].actions, 40
+    )
+    assert events[1] == (40, 40)  # full speed at max_speed 40: native units, not fractions
+
+
+def test_datasets_of_other_spaces_or_envs_are_refused(datasets_path):
+    cartpole = gym.make("CartPole-v1")
+    recorder = EpisodeRecorder(seed=0)
+    observation, info = cartpole.reset(seed=0)
+    recorder.start(observation, info)
+    recorder.add_step(np.int64(1), *cartpole.step(1))
+    DatasetWriter("cartpole-v0", cartpole).add(recorder)
+    with pytest.raises(
+        InputError, match="'cartpole-v0' \\(recorded on CartPole-v1\\) has observation"
+    ):
+        load_demonstrations(["cartpole-v0"])
+    record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
+    with pytest.raises(InputError, match="recorded on PslGymFakeCorridor-v0, not on CartPole-v1"):
+        check_dataset_env(load_dataset("wall-v0"), cartpole)
+    check_dataset_env(load_dataset("wall-v0"), gym.make(FAKE_ID))
+    assert minari.list_local_datasets().keys() == {"cartpole-v0", "wall-v0"}
