@@ -182,3 +182,15 @@ def test_sb3_evaluate_policy_accepts_the_agent():
     )
     assert lengths == [4, 4, 4] and rewards == [4.0, 4.0, 4.0]
     assert agent.no_match_count == 0
+
+
+def test_the_actions_criterion_ignores_observations_psl_cannot_predict():
+    # after the same history the robot saw NEAR once and WALL once: no pass can predict both
+    sequences = [[Y_FAR, (20, 20), Y_NEAR, (0, 0), Y_FAR], [Y_FAR, (20, 20), Y_WALL, (0, 0), Y_FAR]]
+    by_events = PSLAgent().fit(sequences, target_accuracy=0.98, max_passes=5)
+    by_actions = PSLAgent()
+    passes = by_actions.fit(sequences, target_accuracy=0.98, max_passes=5, criterion="actions")
+    assert len(by_events) == 5 and by_events[-1].accuracy < 0.98
+    assert len(passes) == 2 and by_actions.statistics()["final_action_accuracy"] == 1.0
+    with pytest.raises(ValueError, match="criterion"):
+        PSLAgent().fit(sequences, criterion="observations")

@@ -35,11 +35,12 @@ from gymnasium import spaces
 from psl_gym.agents.encoding import ActionEvent, Event, EventEncoder, is_action_event
 from psl_gym.envs.spaces import DEFAULT_MAX_SPEED, check_max_speed, normalized_action
 from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
-from psl_gym.learners import PSL
+from psl_gym.learners import PSL, PassResult
 
 AGENT_FILE_FORMAT = "psl-agent"
 AGENT_FILE_VERSION = 1
 STOP: ActionEvent = (0, 0)
+CRITERIA = ("events", "actions")  # what the training criterion counts
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,7 @@ class PSLAgent:
         target_accuracy: float = 0.98,
         max_passes: int = 50,
         max_length: int | None = None,
+        criterion: str = "events",
     ) -> PSLAgent:
         """Train on every episode of the Minari datasets ``dataset_ids`` (each its own sequence)."""
         from psl_gym.recording import load_demonstrations
@@ -103,7 +105,9 @@ class PSLAgent:
             agent.encoder.episode_events(episode.observations, episode.actions, speed)
             for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
         ]
-        agent.fit(sequences, target_accuracy=target_accuracy, max_passes=max_passes)
+        agent.fit(
+            sequences, target_accuracy=target_accuracy, max_passes=max_passes, criterion=criterion
+        )
         agent.training["datasets"] = list(dataset_ids)
         agent.training["episodes"] = len(sequences)
         return agent
@@ -114,20 +118,43 @@ class PSLAgent:
         *,
         target_accuracy: float = 0.98,
         max_passes: int = 50,
-    ) -> list[Any]:
-        """Train PSL on event sequences until a pass predicts ``target_accuracy`` of the events.
+        criterion: str = "events",
+    ) -> list[PassResult]:
+        """Pass over the sequences until a pass predicts ``target_accuracy`` of them (or
+        ``max_passes`` ran out); returns one ``PassResult`` per pass.
 
-        Returns PSL's per-pass results (``.events``, ``.errors``, ``.accuracy``).
+        ``criterion="events"`` counts every event (the paper: "about 98% of the demonstrated
+        data"); ``"actions"`` only the action events, since noisy observations can stay
+        unpredictable however long PSL trains.
         """
+        if criterion not in CRITERIA:
+            raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
+        if max_passes < 1:
+            raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
         sequences = [list(sequence) for sequence in sequences]
-        passes = self.library.train_until(
-            sequences, target_accuracy=target_accuracy, max_passes=max_passes
-        )
+        passes: list[PassResult] = []
+        for pass_index in range(max_passes):
+            traces = [self.library.learn(sequence) for sequence in sequences]
+            passes.append(
+                PassResult(
+                    pass_index=pass_index,
+                    events=sum(trace.events for trace in traces),
+                    predictions=sum(trace.predictions for trace in traces),
+                    errors=sum(trace.errors for trace in traces),
+                    size=len(self.library),
+                )
+            )
+            action_accuracy = _action_accuracy(sequences, traces)
+            accuracy = passes[-1].accuracy if criterion == "events" else action_accuracy
+            if accuracy >= target_accuracy:
+                break
         self.training.update(
             training_events=sum(len(sequence) for sequence in sequences),
             passes=len(passes),
-            final_accuracy=float(passes[-1].accuracy) if passes else None,
+            final_accuracy=passes[-1].accuracy,
+            final_action_accuracy=action_accuracy,
             target_accuracy=target_accuracy,
+            criterion=criterion,
         )
         self._refresh_history_cap()
         return passes
@@ -142,6 +169,7 @@ class PSLAgent:
             "max_length": stats["max_length"],
             "passes": self.training.get("passes", 0),
             "final_accuracy": self.training.get("final_accuracy"),
+            "final_action_accuracy": self.training.get("final_action_accuracy"),
         }
 
     def _refresh_history_cap(self) -> None:
@@ -236,6 +264,17 @@ class PSLAgent:
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _action_accuracy(sequences: list[list[Event]], traces: list[Any]) -> float:
+    """Fraction of the action events a pass predicted (``trace.correct[k]`` is event k + 1's)."""
+    hits = total = 0
+    for sequence, trace in zip(sequences, traces, strict=True):
+        for event, correct in zip(sequence[1:], trace.correct, strict=True):
+            if is_action_event(event):
+                total += 1
+                hits += bool(correct)
+    return hits / total if total else 1.0
 
 
 def _space_to_json(serialize: Any, space: spaces.Space | None) -> str | None:

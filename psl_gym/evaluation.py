@@ -1,0 +1,323 @@
+"""Evaluate an agent (or the scripted teacher) on an env: success, phases, collisions, help needed.
+
+``psl-gym evaluate KheperaLoad-v0 --agent load.agent.json.gz --episodes 20 --seed 1000``
+plays 20 episodes (seeds 1000, 1001, ...) and reports the success rate, the task phases reached,
+collisions, steps, the agent's no-match fallbacks and the episodes where the robot got stuck
+(the paper's "needed help"). ``--json`` prints one JSON object instead.
+
+Stuck: the robot's pose stayed within ``STUCK_MOVE_MM`` and ``STUCK_TURN_RAD`` of where it was
+for ``stuck_after_s`` seconds (standing, or pushing against a wall) in an episode it did not
+complete; the episode ends there, as a person would step in to help.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from psl_gym.envs.spaces import STAGE_DURATION_S
+from psl_gym.recording import InputError, add_env_kwargs_argument
+
+STUCK_AFTER_S = 10.0  # longer than any wait of the tasks (loading takes a few seconds)
+STUCK_MOVE_MM = 20.0
+STUCK_TURN_RAD = math.radians(20.0)
+
+
+class StuckDetector:
+    """Says when the pose has not left a 20 mm / 20 deg neighbourhood for ``after_s`` seconds."""
+
+    def __init__(self, after_s: float = STUCK_AFTER_S) -> None:
+        self.after_stages = max(1, round(after_s / STAGE_DURATION_S))
+        self.anchor: tuple[float, float, float] | None = None
+        self.stages_still = 0
+        self.stuck = False
+
+    def update(self, info: dict) -> bool:
+        x_mm, y_mm, heading = (float(v) for v in info["pose"])
+        if self.anchor is None:  # the first step's pose: the robot has had one stage to move
+            self.anchor, self.stages_still = (x_mm, y_mm, heading), 1
+        elif _moved(self.anchor, (x_mm, y_mm, heading)):
+            self.anchor, self.stages_still = (x_mm, y_mm, heading), 0
+        else:
+            self.stages_still += 1
+        self.stuck = self.stuck or (
+            self.stages_still >= self.after_stages and not info.get("is_success", False)
+        )
+        return self.stuck
+
+
+def _moved(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    turn = abs(math.remainder(b[2] - a[2], math.tau))
+    return math.hypot(b[0] - a[0], b[1] - a[1]) > STUCK_MOVE_MM or turn > STUCK_TURN_RAD
+
+
+def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool) -> dict:
+    infos = recorder.infos
+    phases: list[str] = []
+    for info in infos:
+        phase = str(info.get("phase"))
+        if not phases or phases[-1] != phase:
+            phases.append(phase)
+    collisions = [bool(info.get("collision", False)) for info in infos]
+    onsets = sum(
+        1 for before, now in zip(collisions, collisions[1:], strict=False) if now and not before
+    )
+    return {
+        "seed": seed,
+        "success": any(bool(info.get("is_success", False)) for info in infos),
+        "steps": len(recorder),
+        "phases": list(dict.fromkeys(phases)),
+        "final_phase": phases[-1] if phases else None,
+        "collisions": onsets + int(collisions[0]),
+        "no_match": no_match,
+        "stuck": stuck,
+        "poses": [[float(v) for v in info["pose"]] for info in infos if "pose" in info],
+    }
+
+
+def _prepare(env_id: str, policy: Any, env_kwargs: dict[str, Any]) -> tuple[Any, Any]:
+    """Make the policy and the env (at the agent's ``max_speed``), refusing a mismatch."""
+    from psl_gym.recording import TEACHER, make_env, make_policy
+
+    if isinstance(policy, str) and policy != TEACHER:
+        policy = make_policy(policy, env=None)  # an agent file: its max_speed decides the env's
+    kwargs = dict(env_kwargs)
+    agent_speed = None if isinstance(policy, str) else getattr(policy, "max_speed", None)
+    if agent_speed is not None and kwargs.setdefault("max_speed", agent_speed) != agent_speed:
+        raise InputError(
+            f"the agent was trained at max_speed={agent_speed}, not {kwargs['max_speed']}"
+        )
+    env = make_env(env_id, **kwargs)
+    if isinstance(policy, str):
+        policy = make_policy(policy, env)
+    for kind in ("observation_space", "action_space"):
+        mine, theirs = getattr(policy, kind, None), getattr(env, kind)
+        if mine is not None and mine != theirs:
+            env.close()
+            raise InputError(f"the agent's {kind} {mine} differs from {env_id}'s {theirs}")
+    return env, policy
+
+
+def evaluate_policy_on_env(
+    env_id: str,
+    policy: Any,
+    episodes: int,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    stuck_after_s: float = STUCK_AFTER_S,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Play ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) and summarise them.
+
+    ``policy``: ``"teacher"``, an agent file, or an object with SB3's ``predict``. The result
+    holds ``env_id``, ``episodes``, ``success_rate``, ``stuck_episodes``, ``no_match_events``,
+    ``collisions``, ``mean_steps``, ``phases_reached`` (phase -> episodes that reached it) and
+    ``per_episode`` (each with its ``poses``, for trajectory plots).
+    """
+    from tqdm import tqdm
+
+    from psl_gym.recording import run_episode
+
+    if episodes < 1:
+        raise InputError(f"--episodes must be at least 1, got {episodes}")
+    env, policy = _prepare(env_id, policy, env_kwargs or {})
+    results = []
+    try:
+        for index in tqdm(range(episodes), desc=env_id, unit="episode", disable=not progress):
+            detector = StuckDetector(stuck_after_s)
+            before = getattr(policy, "no_match_count", None)
+            recorder = run_episode(env, policy, seed=seed + index, stop=detector.update)
+            after = getattr(policy, "no_match_count", None)
+            no_match = None if before is None else after - before
+            results.append(_episode_summary(recorder, seed + index, no_match, detector.stuck))
+    finally:
+        env.close()
+    phases_reached: dict[str, int] = {}
+    for result in results:
+        for phase in result["phases"]:
+            phases_reached[phase] = phases_reached.get(phase, 0) + 1
+    no_matches = [r["no_match"] for r in results if r["no_match"] is not None]
+    return {
+        "env_id": env_id,
+        "agent": type(policy).__name__,
+        "episodes": episodes,
+        "seed": seed,
+        "success_rate": sum(r["success"] for r in results) / episodes,
+        "successes": sum(r["success"] for r in results),
+        "stuck_episodes": sum(r["stuck"] for r in results),
+        "no_match_events": sum(no_matches) if no_matches else None,
+        "collisions": sum(r["collisions"] for r in results),
+        "episodes_with_collisions": sum(r["collisions"] > 0 for r in results),
+        "mean_steps": float(np.mean([r["steps"] for r in results])),
+        "phases_reached": phases_reached,
+        "per_episode": results,
+    }
+
+
+# ------------------------------------------------------------------ trajectory plots
+
+
+def plot_trajectories(
+    panels: Sequence[tuple[str, Any, Any]], path: str | os.PathLike, *, title: str | None = None
+) -> Path:
+    """Save a PNG with one panel per ``(label, poses (T, 3) mm, walls or None)``, side by side.
+
+    ``walls`` are boxes with ``x_min, y_min, x_max, y_max`` (mm), e.g. ``layout.walls``.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    figure = Figure(figsize=(4.5 * len(panels), 4.5), layout="constrained")
+    axes = figure.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (label, poses, walls) in zip(axes, panels, strict=True):
+        for wall in walls or ():
+            width, height = wall.x_max - wall.x_min, wall.y_max - wall.y_min
+            ax.add_patch(Rectangle((wall.x_min, wall.y_min), width, height, color="0.6"))
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        if len(poses):
+            ax.plot(poses[:, 0], poses[:, 1], color="tab:blue", linewidth=1.2)
+            ax.plot(*poses[0, :2], "o", color="tab:green", label="start")
+            ax.plot(*poses[-1, :2], "s", color="tab:red", label="end")
+        ax.set_title(label)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.autoscale_view()
+    axes[0].legend(loc="best", fontsize="small")
+    if title:
+        figure.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    return path
+
+
+def _layout_walls(env: Any) -> Any:
+    layout = getattr(env.unwrapped, "layout", None)
+    return getattr(layout, "walls", None)
+
+
+def plot_demonstration_and_repetition(
+    dataset_id: str,
+    policy: Any,
+    path: str | os.PathLike,
+    *,
+    episode: int = 0,
+    seed: int = 1000,
+    env_kwargs: dict[str, Any] | None = None,
+) -> Path:
+    """Plot a demonstration (episode ``episode`` of the dataset) beside a repetition by ``policy``
+    on the same env with ``seed`` (an unseen layout); returns the PNG's path."""
+    from psl_gym.recording import check_dataset_env, load_dataset, run_episode
+
+    dataset = load_dataset(dataset_id)
+    if not 0 <= episode < dataset.total_episodes:
+        raise InputError(f"dataset {dataset_id!r} has no episode {episode}")
+    demo = dataset[episode]
+    if "pose" not in (demo.infos or {}):
+        raise InputError(f"dataset {dataset_id!r} has no recorded poses to plot")
+    env_id = dataset.spec.env_spec.id
+    env, policy = _prepare(env_id, policy, env_kwargs or {})
+    try:
+        check_dataset_env(dataset, env)
+        demo_seed = next(iter(dataset.storage.get_episode_metadata([episode]))).get("seed")
+        env.reset(seed=demo_seed)
+        demo_walls = _layout_walls(env)
+        repetition = run_episode(env, policy, seed=seed)
+        repetition_walls = _layout_walls(env)
+    finally:
+        env.close()
+    summary = _episode_summary(repetition, seed, None, False)
+    outcome = "success" if summary["success"] else f"failed in {summary['final_phase']}"
+    return plot_trajectories(
+        [
+            (f"demonstration (seed {demo_seed})", demo.infos["pose"], demo_walls),
+            (f"repetition (seed {seed}): {outcome}", summary["poses"], repetition_walls),
+        ],
+        path,
+        title=env_id,
+    )
+
+
+# ------------------------------------------------------------------ command line
+
+
+def format_report(report: dict[str, Any]) -> str:
+    episodes = report["episodes"]
+    no_match = report["no_match_events"]
+    mean_steps = report["mean_steps"]
+    phases = ", ".join(
+        f"{phase} {count}/{episodes}" for phase, count in report["phases_reached"].items()
+    )
+    return "\n".join(
+        [
+            f"{report['env_id']}: {report['agent']}, {episodes} episodes "
+            f"from seed {report['seed']}",
+            f"success rate      {100 * report['success_rate']:.0f} % "
+            f"({report['successes']}/{episodes})",
+            f"stuck (help)      {report['stuck_episodes']}",
+            f"collisions        {report['collisions']} "
+            f"(in {report['episodes_with_collisions']} episodes)",
+            f"mean steps        {mean_steps:.0f} ({mean_steps * STAGE_DURATION_S:.1f} s)",
+            f"no-match events   {'n/a' if no_match is None else no_match}",
+            f"phases reached    {phases}",
+        ]
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
+    parser.add_argument("--agent", required=True, metavar="FILE|teacher", help="who drives")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_env_kwargs_argument(parser)
+    parser.add_argument("--stuck-after", type=float, default=STUCK_AFTER_S, metavar="SECONDS")
+    parser.add_argument(
+        "--plot", metavar="PNG", help="plot --dataset's first demonstration beside episode 1"
+    )
+    parser.add_argument("--dataset", metavar="ID", help="demonstrations for --plot")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from psl_gym.cli import CommandError
+    from psl_gym.recording import user_errors
+
+    if args.plot and not args.dataset:
+        raise CommandError("--plot needs --dataset ID (the demonstrations to plot)")
+    with user_errors():
+        report = evaluate_policy_on_env(
+            args.env_id,
+            args.agent,
+            args.episodes,
+            args.seed,
+            dict(args.env_kwarg),
+            stuck_after_s=args.stuck_after,
+            progress=not (args.no_progress or args.json),
+        )
+        if args.plot:
+            plot_demonstration_and_repetition(
+                args.dataset, args.agent, args.plot, seed=args.seed, env_kwargs=dict(args.env_kwarg)
+            )
+    if args.json:
+        compact = {
+            **report,
+            "per_episode": [
+                {k: v for k, v in r.items() if k != "poses"} for r in report["per_episode"]
+            ],
+        }
+        print(json.dumps(compact))
+    else:
+        print(format_report(report))
+        if args.plot:
+            print(f"trajectory plot: {args.plot}")
+    return 0
