@@ -68,7 +68,7 @@ class DriveToWall:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         front = float(np.asarray(observation)[2])
-        speed = 1.0 if front < 150 else 0.5 if front < 400 else 0.0
+        speed = 1.0 if front < 200 else 0.5 if front < 500 else 0.0  # encoder levels
         return np.array([speed, speed], dtype=np.float32), state
 
 

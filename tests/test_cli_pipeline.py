@@ -1,0 +1,113 @@
+"""psl-gym record -> train -> evaluate, and every bad input as a message with exit status 2."""
+
+import gzip
+import importlib.util
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (fixture)
+
+from psl_gym.cli import main
+from psl_gym.recording import DatasetWriter, EpisodeRecorder, load_dataset, record_dataset
+
+HAS_TEACHERS = importlib.util.find_spec("psl_gym.agents.teachers") is not None
+
+
+def run_cli(capsys, *argv):
+    status = main(list(argv))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_train_then_evaluate_then_record_with_the_agent(datasets_path, tmp_path, capsys):  # noqa: F811
+    record_dataset(FAKE_ID, "wall-v0", episodes=3, seed=0, agent=DriveToWall(), progress=False)
+    agent_file = tmp_path / "wall.agent.json.gz"
+    status, out, _ = run_cli(capsys, "train", "wall-v0", "--out", str(agent_file))
+    events = sum(2 * len(episode) + 1 for episode in load_dataset("wall-v0"))  # y0 u1 y1 ...
+    assert status == 0 and f"training events   {events}\n" in out and "library size" in out
+    assert "mean |h|" in out and agent_file.exists()
+
+    status, out, _ = run_cli(
+        capsys, "evaluate", FAKE_ID, "--agent", str(agent_file), "--episodes", "3", "--json"
+    )
+    report = json.loads(out)
+    assert status == 0 and report["env_id"] == FAKE_ID and report["episodes"] == 3
+    assert report["success_rate"] == 1.0 and "poses" not in report["per_episode"][0]
+
+    status, out, _ = run_cli(
+        capsys, "evaluate", FAKE_ID, "--agent", str(agent_file), "--episodes", "1",
+        "--plot", str(tmp_path / "plot.png"), "--dataset", "wall-v0", "--no-progress",
+    )  # fmt: skip
+    assert status == 0 and "success rate      100 %" in out and (tmp_path / "plot.png").exists()
+
+    status, out, _ = run_cli(
+        capsys, "record", FAKE_ID, "--episodes", "2", "--seed", "50", "--dataset", "rep-v0",
+        "--agent", str(agent_file), "--no-progress",
+    )  # fmt: skip
+    assert status == 0 and "recorded 2 episodes" in out
+    assert load_dataset("rep-v0").recover_environment().spec.id == FAKE_ID
+
+
+def test_train_json_reports_table_1(datasets_path, tmp_path, capsys):  # noqa: F811
+    record_dataset(FAKE_ID, "wall-v0", episodes=2, agent=DriveToWall(), progress=False)
+    status, out, _ = run_cli(
+        capsys, "train", "wall-v0", "--out", str(tmp_path / "a.json"), "--json",
+        "--criterion", "actions", "--env", FAKE_ID,
+    )  # fmt: skip
+    stats = json.loads(out)
+    assert status == 0 and stats["final_action_accuracy"] >= 0.98
+    assert {"training_events", "library_size", "mean_length"} <= stats.keys()
+
+
+def cartpole_dataset():
+    env = gym.make("CartPole-v1")
+    recorder = EpisodeRecorder(seed=0)
+    recorder.start(*env.reset(seed=0))
+    recorder.add_step(np.int64(1), *env.step(1))
+    DatasetWriter("cartpole-v0", env).add(recorder)
+
+
+def corrupt_agent(path):
+    path.write_bytes(gzip.compress(b'{"format": "psl-agent", "version": 1, "library": 3}'))
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["train", "nothing-v0", "--out", "{tmp}/a.json"], "no dataset 'nothing-v0'"),
+        (["train", "cartpole-v0", "--out", "{tmp}/a.json"], "has observation space"),
+        (["train", "wall-v0", "--out", "{tmp}/a.json", "--env", "CartPole-v1"], "space"),
+        (["train", "--out", "{tmp}/a.json"], "needs at least one DATASET_ID"),
+        (["train", "wall", "--out", "{tmp}/a.json"], "bad dataset id 'wall'"),
+        (["train", "wall-v0", "--out", "{tmp}/a.json", "--close-threshold", "9"], "thresholds"),
+        (["evaluate", "NoSuchEnv-v0", "--agent", "{agent}"], "unknown env id 'NoSuchEnv-v0'"),
+        (["evaluate", FAKE_ID, "--agent", "{corrupt}"], "damaged PSL agent"),
+        (["evaluate", FAKE_ID, "--agent", "{tmp}/missing.json"], "no such file"),
+        (["evaluate", "CartPole-v1", "--agent", "{agent}"], "does not take env kwargs"),
+        (["record", FAKE_ID, "--episodes", "1", "--dataset", "wall-v0", "--agent", "{agent}"],
+         "already exists"),
+        (["record", FAKE_ID, "--episodes", "1", "--dataset", "x-v0", "--agent", "{corrupt}"],
+         "cannot load agent"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, argv, message):  # noqa: F811
+    record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
+    cartpole_dataset()
+    agent = tmp_path / "good.json"
+    assert main(["train", "wall-v0", "--out", str(agent)]) == 0
+    capsys.readouterr()
+    fill = {"tmp": str(tmp_path), "agent": str(agent), "corrupt": corrupt_agent(tmp_path / "c.gz")}
+    status, _, err = run_cli(capsys, *(arg.format(**fill) for arg in argv))
+    assert status == 2 and message in err and "Traceback" not in err
+    assert err.startswith(f"psl-gym {argv[0]}: ")
+
+
+@pytest.mark.skipif(HAS_TEACHERS, reason="the scripted teachers exist")
+def test_the_teacher_is_a_clear_error_until_it_exists(datasets_path, capsys):  # noqa: F811
+    status, _, err = run_cli(
+        capsys, "record", FAKE_ID, "--episodes", "1", "--dataset", "t-v0", "--no-progress"
+    )
+    assert status == 2 and "scripted teachers are not available" in err
