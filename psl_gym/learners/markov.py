@@ -9,6 +9,8 @@ from typing import Any
 from psl_gym.learners import codec
 from psl_gym.learners.trace import LearnTrace, checked_events
 
+_NOTHING = object()  # never equal to an event
+
 
 class FirstOrderMarkov:
     """Transition counts ``e_t -> e_{t+1}``; predicts the most frequent successor.
@@ -24,8 +26,9 @@ class FirstOrderMarkov:
     """
 
     def __init__(self) -> None:
-        # edges[e][successor] = [count, last time seen]
+        # edges[e][successor] = [count, last time seen]; best[e] = its predicted successor
         self._edges: dict[Hashable, dict[Hashable, list[int]]] = {}
+        self._best: dict[Hashable, Hashable] = {}
         self._size = 0
         self._clock = 0
 
@@ -43,29 +46,29 @@ class FirstOrderMarkov:
             for successor, (count, _) in successors.items()
         }
 
-    def _best(self, successors: dict[Hashable, list[int]]) -> Hashable:
-        return max(successors.items(), key=lambda item: item[1])[0]
+    def _count(self, previous: Hashable, event: Hashable, count: int, seen: int) -> None:
+        """Set an edge; keeps ``_best`` right in O(1): only this edge's key changed, and it
+        only grew (an edge is never weakened)."""
+        successors = self._edges.setdefault(previous, {})
+        if event not in successors:
+            self._size += 1
+        successors[event] = [count, seen]
+        best = self._best.get(previous)
+        if best is None or [count, seen] > successors[best]:
+            self._best[previous] = event
 
     def learn(self, sequence: Sequence[Hashable]) -> LearnTrace:
         """Predict each event from the one before, then count the transition."""
         events = checked_events(sequence)
         correct: list[bool] = []
         sizes: list[int] = []
-        edges = self._edges
+        edges, best = self._edges, self._best
         for t in range(1, len(events)):
             previous, event = events[t - 1], events[t]
-            successors = edges.get(previous)
-            if successors is None:
-                successors = edges[previous] = {}
-            correct.append(bool(successors) and self._best(successors) == event)
+            correct.append(best.get(previous, _NOTHING) == event)
             self._clock += 1
-            edge = successors.get(event)
-            if edge is None:
-                successors[event] = [1, self._clock]
-                self._size += 1
-            else:
-                edge[0] += 1
-                edge[1] = self._clock
+            edge = edges.get(previous, {}).get(event)
+            self._count(previous, event, 1 if edge is None else edge[0] + 1, self._clock)
             sizes.append(self._size)
         return LearnTrace(correct=correct, sizes=sizes, events=len(events))
 
@@ -73,8 +76,7 @@ class FirstOrderMarkov:
         """The most frequent successor of ``history[-1]``, or None."""
         if len(history) == 0:
             return None
-        successors = self._edges.get(checked_events([history[-1]])[0])
-        return self._best(successors) if successors else None
+        return self._best.get(checked_events([history[-1]])[0])
 
     def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
         """``n`` events ahead, feeding each prediction back; stops early at no prediction."""
@@ -119,11 +121,9 @@ class FirstOrderMarkov:
             target = codec.index_in(events, successor, where)
             if count < 1:
                 raise ValueError(f"{where} has count {count} < 1")
-            successors = learner._edges.setdefault(source, {})
-            if target in successors:
+            if target in learner._edges.get(source, ()):
                 raise ValueError(f"{where} repeats an edge")
-            successors[target] = [count, seen]
-            learner._size += 1
+            learner._count(source, target, count, seen)
         learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
         return learner
 

@@ -189,41 +189,48 @@ class PSL:
             return self._learn_matching(events)
         correct: list[bool] = []
         sizes: list[int] = []
+        add_correct, add_size = correct.append, sizes.append
         heads, hits, misses, stamps = self._heads, self._hits, self._misses, self._stamps
         root_children = self._root.children
         select = self._select
+        clock, size = self._clock, len(heads)
         for t in range(1, len(events)):
-            event = events[t]
             # the walk of _deepest, inlined: this loop is the hot path
-            node = root_children.get(events[t - 1])
-            best, best_depth, depth, i = None, 0, 1, t - 2
+            i = t - 1
+            node = root_children.get(events[i])
+            best = None
             while node is not None:
                 if node.hyps:
-                    best, best_depth = node, depth
+                    best, best_i = node, i
+                i -= 1
                 if i < 0:
                     break
                 children = node.children
                 if children is None:
                     break
                 node = children.get(events[i])
-                depth += 1
-                i -= 1
+            event = events[t]
             if best is None:  # nothing matches: (e_t) ⇒ e_{t+1}
+                self._clock = clock
                 self._add(self._root.child(events[t - 1]), event, 1)
-                correct.append(False)
+                clock, size = self._clock, size + 1
+                add_correct(False)
             else:
                 hyps = best.hyps
                 h = hyps[0] if len(hyps) == 1 else select(hyps)
-                self._clock += 1
-                stamps[h] = self._clock
+                clock += 1
+                stamps[h] = clock
                 if heads[h] == event:
                     hits[h] += 1
-                    correct.append(True)
+                    add_correct(True)
                 else:
                     misses[h] += 1
-                    self._add_longer(self._path(events, t, best_depth), events, t)
-                    correct.append(False)
-            sizes.append(len(heads))
+                    self._clock = clock
+                    self._add_longer(self._path(events, t, t - best_i), events, t)
+                    clock, size = self._clock, len(heads)
+                    add_correct(False)
+            add_size(size)
+        self._clock = clock
         return LearnTrace(correct=correct, sizes=sizes, events=len(events))
 
     def _learn_matching(self, events: list) -> LearnTrace:
