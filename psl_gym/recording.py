@@ -205,19 +205,24 @@ class DatasetWriter:
         env: Any,
         *,
         overwrite: bool = False,
+        append: bool = False,
         algorithm_name: str = "scripted-teacher",
         description: str = "psl-gym demonstrations",
     ) -> None:
+        """``append``: add to an existing dataset of the same env instead of refusing it."""
         self.dataset_id = check_dataset_id(dataset_id)
-        if dataset_exists(dataset_id) and not overwrite:
-            raise InputError(
-                f"dataset {dataset_id!r} already exists (pass --overwrite to replace it)"
-            )
         self.env = env
         self.algorithm_name = algorithm_name
         self.description = description
         self.dataset: Any = None
-        self.episodes = 0
+        self.episodes = 0  # added by this writer
+        if dataset_exists(dataset_id) and append:
+            self.dataset = load_dataset(dataset_id)
+            check_dataset_env(self.dataset, env)
+        elif dataset_exists(dataset_id) and not overwrite:
+            raise InputError(
+                f"dataset {dataset_id!r} already exists (pass --overwrite to replace it)"
+            )
 
     def add(self, recorder: EpisodeRecorder) -> None:
         buffer = recorder.to_buffer()

@@ -25,6 +25,8 @@ WALL_X_MM = 200.0
 class FakeCorridorEnv(gym.Env):
     """A robot on a line facing a wall: the front sensors rise as it nears; the Khepera's spaces."""
 
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
     def __init__(self, max_speed=20, render_mode=None):
         self.observation_space = observation_space()
         self.action_space = action_space()

@@ -1,0 +1,205 @@
+"""Drive the robot from the keyboard (a pygame window) and record each episode as a demonstration.
+
+``psl-gym teleop KheperaLoad-v0 --dataset my-load-v0`` opens a window showing the arena. A key
+latches a command, as a teacher at the robot's keyboard would (the scripted teachers use the
+same commands):
+
+    up / w  forward      s  slow        left / right  turn      a / d  spin left / right
+    down    back         space  stop
+
+Return ends the episode and keeps it; backspace throws the running episode away and starts
+again; escape (or closing the window) quits, dropping the unfinished episode. An episode that
+ends by itself (task done, time limit) is saved and the next one starts with the next seed.
+Every kept episode goes to the Minari dataset at once, so quitting loses nothing kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from psl_gym.envs.spaces import STAGE_DURATION_S
+
+# The command set, as fractions of the env's max_speed (20 native units = 160 mm/s by default).
+COMMANDS: dict[str, tuple[float, float]] = {
+    "forward": (1.0, 1.0),
+    "slow": (0.5, 0.5),
+    "turn left": (0.25, 0.75),
+    "turn right": (0.75, 0.25),
+    "spin left": (-0.5, 0.5),
+    "spin right": (0.5, -0.5),
+    "back": (-0.5, -0.5),
+    "stop": (0.0, 0.0),
+}
+# pygame.key.name() of a key -> command
+KEY_COMMANDS: dict[str, str] = {
+    "up": "forward",
+    "w": "forward",
+    "s": "slow",
+    "left": "turn left",
+    "right": "turn right",
+    "a": "spin left",
+    "d": "spin right",
+    "down": "back",
+    "space": "stop",
+}
+KEEP_KEY, DISCARD_KEY, QUIT_KEY = "return", "backspace", "escape"
+
+
+class TeleopSession:
+    """One keyboard session: call :meth:`step` once per stage (``run`` does, in real time).
+
+    Tests post pygame key events (SDL's dummy video driver) and call ``step`` themselves.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        writer: Any,
+        *,
+        seed: int = 0,
+        fps: float = 1.0 / STAGE_DURATION_S,
+        max_episodes: int | None = None,
+    ) -> None:
+        import pygame
+
+        pygame.display.init()
+        self.pygame = pygame
+        self.env = env
+        self.writer = writer
+        self.seed = seed
+        self.fps = fps
+        self.max_episodes = max_episodes
+        self.running = True
+        self.window: Any = None
+        self.clock = pygame.time.Clock()
+        self._start_episode()
+
+    def _start_episode(self) -> None:
+        from psl_gym.recording import EpisodeRecorder
+
+        self.command = "stop"
+        self.recorder = EpisodeRecorder(seed=self.seed)
+        observation, info = self.env.reset(seed=self.seed)
+        self.recorder.start(observation, info)
+        self._draw()
+
+    def _end_episode(self, keep: bool) -> None:
+        if keep and len(self.recorder) > 0:
+            if not (self.recorder.terminations[-1] or self.recorder.truncations[-1]):
+                self.recorder.truncations[-1] = True  # ended by the teacher
+            self.writer.add(self.recorder)
+            self.seed += 1
+        if self.max_episodes is not None and self.writer.episodes >= self.max_episodes:
+            self.running = False
+        if self.running:
+            self._start_episode()
+
+    def handle(self, event: Any) -> None:
+        """React to one pygame event."""
+        pygame = self.pygame
+        if event.type == pygame.QUIT:
+            self.running = False
+        elif event.type == pygame.KEYDOWN:
+            name = pygame.key.name(event.key)
+            if name in KEY_COMMANDS:
+                self.command = KEY_COMMANDS[name]
+            elif name == KEEP_KEY:
+                self._end_episode(keep=True)
+            elif name == DISCARD_KEY:
+                self._end_episode(keep=False)
+            elif name == QUIT_KEY:
+                self.running = False
+
+    def step(self) -> bool:
+        """Handle pending events, then send the latched command for one stage.
+
+        Returns whether the session goes on.
+        """
+        for event in self.pygame.event.get():
+            self.handle(event)
+            if not self.running:
+                return False
+        action = np.asarray(COMMANDS[self.command], dtype=np.float32)
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self.recorder.add_step(action, observation, reward, terminated, truncated, info)
+        self._draw()
+        if terminated or truncated:
+            self._end_episode(keep=True)
+        if self.fps:
+            self.clock.tick(self.fps)
+        return self.running
+
+    def run(self) -> int:
+        """Run until the teacher quits (or ``max_episodes`` are kept); returns episodes kept."""
+        try:
+            while self.step():
+                pass
+        finally:
+            self.pygame.display.quit()
+        return self.writer.episodes
+
+    def _draw(self) -> None:
+        frame = self.env.render() if self.env.render_mode == "rgb_array" else None
+        if frame is None:
+            return
+        pygame = self.pygame
+        surface = pygame.surfarray.make_surface(np.swapaxes(np.asarray(frame), 0, 1))
+        if self.window is None:
+            self.window = pygame.display.set_mode(surface.get_size())
+        self.window.blit(surface, (0, 0))
+        pygame.display.set_caption(
+            f"psl-gym teleop: {self.command} | kept {self.writer.episodes} | "
+            "return keep, backspace discard, escape quit"
+        )
+        pygame.display.flip()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from psl_gym.recording import add_env_kwargs_argument
+
+    parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
+    parser.add_argument("--dataset", required=True, metavar="ID", help="Minari id, e.g. me-v0")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--episodes", type=int, default=None, help="stop after N kept episodes")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    group.add_argument("--append", action="store_true", help="add to an existing dataset")
+    parser.add_argument(
+        "--fps", type=float, default=1.0 / STAGE_DURATION_S, help="stages per second (0: no wait)"
+    )
+    add_env_kwargs_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from psl_gym.cli import CommandError
+    from psl_gym.recording import DatasetWriter, make_env, user_errors
+
+    try:
+        import pygame
+    except ImportError:
+        raise CommandError("teleop needs pygame: pip install 'psl-gym[render]'") from None
+    with user_errors():
+        env = make_env(args.env_id, render_mode="rgb_array", **dict(args.env_kwarg))
+        try:
+            writer = DatasetWriter(
+                args.dataset,
+                env,
+                overwrite=args.overwrite,
+                append=args.append,
+                algorithm_name="keyboard-teleop",
+                description=f"keyboard demonstrations of {args.env_id}",
+            )
+            try:
+                session = TeleopSession(
+                    env, writer, seed=args.seed, fps=args.fps, max_episodes=args.episodes
+                )
+            except pygame.error as exc:  # no display to open
+                raise CommandError(f"cannot open the teleop window: {exc}") from None
+            kept = session.run()
+        finally:
+            env.close()
+    print(f"kept {kept} episodes in dataset {args.dataset!r}")
+    return 0

@@ -1,0 +1,80 @@
+"""Keyboard teleoperation, headless: key events posted to pygame (SDL dummy video driver)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_recording import FAKE_ID, datasets_path  # noqa: F401  (fixture)
+
+from psl_gym.cli import main
+from psl_gym.recording import DatasetWriter, dataset_exists, load_dataset
+from psl_gym.teleop import COMMANDS, KEY_COMMANDS, TeleopSession
+
+pygame = pytest.importorskip("pygame", reason="pygame is not installed")
+
+
+def press(*keys):
+    for key in keys:
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key))
+
+
+@pytest.fixture()
+def session(datasets_path):  # noqa: F811
+    env = gym.make(FAKE_ID, render_mode="rgb_array")
+    made = TeleopSession(env, DatasetWriter("keys-v0", env), seed=3, fps=0)
+    pygame.event.clear()
+    yield made
+    pygame.display.quit()
+
+
+def test_keys_latch_commands_and_return_keeps_the_episode(session):
+    press(pygame.K_UP)
+    for _ in range(3):
+        assert session.step()
+    press(pygame.K_LEFT)
+    session.step()
+    session.step()
+    press(pygame.K_RETURN, pygame.K_ESCAPE)
+    assert not session.step()
+    episode = load_dataset("keys-v0")[0]
+    expected = [COMMANDS["forward"]] * 3 + [COMMANDS["turn left"]] * 2
+    np.testing.assert_allclose(episode.actions, expected)
+    assert episode.truncations.tolist() == [False] * 4 + [True]  # ended by the teacher
+    assert session.window is not None and session.window.get_size() == (80, 60)
+
+
+def test_backspace_discards_and_escape_quits_without_saving(session):
+    press(pygame.K_DOWN)
+    session.step()
+    press(pygame.K_BACKSPACE)
+    session.step()  # a new episode, stopped: the command resets
+    assert len(session.recorder) == 1 and session.command == "stop"
+    press(pygame.K_ESCAPE)
+    assert not session.step()
+    assert session.writer.episodes == 0 and not dataset_exists("keys-v0")
+
+
+def test_an_episode_that_ends_by_itself_is_kept_and_the_next_seed_starts(session):
+    press(pygame.K_s)  # slow
+    steps = 0
+    while session.writer.episodes == 0:
+        session.step()
+        steps += 1
+    assert steps == 80  # the stand-in env's time limit
+    assert session.seed == 4 and len(session.recorder) == 0
+    metadata = next(iter(load_dataset("keys-v0").storage.get_episode_metadata([0])))
+    assert metadata["seed"] == 3
+
+
+def test_every_command_has_a_key():
+    assert set(KEY_COMMANDS.values()) == set(COMMANDS)
+    assert all(-1 <= v <= 1 for pair in COMMANDS.values() for v in pair)
+
+
+def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, capsys):  # noqa: F811
+    pygame.display.init()
+    press(pygame.K_UP, pygame.K_RETURN)
+    status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1", "--fps", "0"])
+    assert status == 0 and "kept 1 episodes" in capsys.readouterr().out
+    assert load_dataset("cli-v0").total_episodes == 1
+    status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1"])
+    assert status == 2 and "already exists" in capsys.readouterr().err
