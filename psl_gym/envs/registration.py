@@ -8,6 +8,7 @@ import gymnasium as gym
 ENV_SPECS: list[tuple[str, str, int | None, dict]] = [
     # Filled in by the env modules' authors: e.g.
     # ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),
+    ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),  # Task 1, 60 s
 ]
 
 

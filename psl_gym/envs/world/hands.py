@@ -1,0 +1,147 @@
+"""The teacher's hands: a small state machine in the world, driven by simulated time.
+
+Loading (a layout with a ``load_spot``): once the robot has stood still within
+``HANDS_TOLERANCE_MM`` of the spot, facing ``load_heading`` within ``HANDS_HEADING_TOLERANCE_RAD``,
+with a cylinder on the floor within ``LOAD_REACH_MM`` of its centre, for a human reaction time
+(uniform in ``REACTION_S``, from the world's generator), a hand reaches for the cylinder
+(``REACH_S``), lifts it off the floor and holds it over the robot for ``PLACE_S`` while two hands
+stand at the robot's sides (only the side sensors see them); then the robot carries it.
+Unloading (a layout with an ``unload_spot``): the same wait with the robot carrying, then a hand
+reaches to the robot's right side (``REACH_S``), puts the cylinder down ``UNLOAD_PLACE_OFFSET_MM``
+to the right of the robot centre and stays beside it for ``PLACE_S``.
+If the robot moves before the cylinder has left its place, the teacher gives up and waits again.
+States, in order: ``idle``, ``waiting``, ``reaching``, ``placing`` (then ``idle`` again).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM, Wall
+from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
+
+if TYPE_CHECKING:
+    from psl_gym.envs.world.world import World
+
+HANDS_TOLERANCE_MM = 50.0  # robot centre to the load / unload spot
+HANDS_HEADING_TOLERANCE_RAD = math.radians(35.0)
+LOAD_REACH_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 60.0  # robot centre to cylinder centre
+REACTION_S = (0.5, 1.5)  # the teacher does not act at once
+REACH_S = 0.5
+PLACE_S = 1.0
+HAND_RADIUS_MM = 15.0
+HAND_SIDE_OFFSET_MM = ROBOT_RADIUS_MM + 25.0  # robot centre to a hand at its side
+UNLOAD_PLACE_OFFSET_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 20.0  # to the robot's right
+
+
+def angle_difference(a: float, b: float) -> float:
+    """a - b wrapped to [-pi, pi)."""
+    return (a - b + math.pi) % (2 * math.pi) - math.pi
+
+
+def circle_clear(centre: tuple[float, float], radius: float, walls: tuple[Wall, ...]) -> bool:
+    """Whether a circle overlaps none of the wall boxes."""
+    for w in walls:
+        nearest_x = min(max(centre[0], w.x_min), w.x_max)
+        nearest_y = min(max(centre[1], w.y_min), w.y_max)
+        if math.hypot(centre[0] - nearest_x, centre[1] - nearest_y) < radius:
+            return False
+    return True
+
+
+def _beside(pose: tuple[float, float, float], lateral_mm: float) -> tuple[float, float]:
+    """The point ``lateral_mm`` to the left (negative: right) of the robot centre."""
+    x, y, heading = pose
+    return (x - lateral_mm * math.sin(heading), y + lateral_mm * math.cos(heading))
+
+
+class TeacherHands:
+    """Loads and unloads the robot as the layout's spots say; see the module docstring."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.state = "idle"
+        self.job: str | None = None  # "load" or "unload" while not idle
+        self.timer_s = 0.0
+        self.loads = 0  # completed loadings
+        self.unloads = 0  # completed unloadings
+        self.unload_point: tuple[float, float] | None = None  # where the last cylinder was put
+
+    def _ready_job(self) -> str | None:
+        """The job the robot is waiting for right now, if any."""
+        world, layout = self.world, self.world.layout
+        if not world.drive.stopped:
+            return None
+        pose = world.robot_pose
+        if world.carrying:
+            spot, heading = layout.unload_spot, layout.unload_heading
+        else:
+            spot, heading = layout.load_spot, layout.load_heading
+        if spot is None or math.dist(pose[:2], spot) > HANDS_TOLERANCE_MM:
+            return None
+        if heading is not None and abs(angle_difference(pose[2], heading)) > (
+            HANDS_HEADING_TOLERANCE_RAD
+        ):
+            return None
+        if world.carrying:
+            target = _beside(pose, -UNLOAD_PLACE_OFFSET_MM)
+            return "unload" if circle_clear(target, CYLINDER_RADIUS_MM, layout.walls) else None
+        near = world.nearest_cylinder(pose[:2])
+        if near is None or math.dist(world.cylinder_position(near), pose[:2]) > LOAD_REACH_MM:
+            return None
+        return "load"
+
+    def update(self, dt_s: float) -> None:
+        """Advance the hands by ``dt_s`` of simulated time."""
+        world = self.world
+        if self.state in ("idle", "waiting"):
+            job = self._ready_job()
+            if job is None:
+                self.state, self.job = "idle", None
+                return
+            if self.state == "idle":
+                self.state, self.job = "waiting", job
+                self.timer_s = float(world.rng.uniform(*REACTION_S))
+            self.timer_s -= dt_s
+            if self.timer_s <= 0.0:
+                self.state, self.timer_s = "reaching", REACH_S
+                pose = world.robot_pose
+                if job == "load":
+                    near = world.nearest_cylinder(pose[:2])
+                    world.show_hands([world.cylinder_position(near)])
+                else:
+                    world.show_hands([_beside(pose, -HAND_SIDE_OFFSET_MM)])
+            return
+        pose = world.robot_pose
+        if self.state == "reaching":
+            if not world.drive.stopped:  # the teacher gives up and waits for the robot to stop
+                self.state, self.job = "idle", None
+                world.show_hands([])
+                return
+            self.timer_s -= dt_s
+            if self.timer_s > 0.0:
+                return
+            self.state, self.timer_s = "placing", PLACE_S
+            if self.job == "load":
+                world.lift_cylinder(world.nearest_cylinder(pose[:2]))
+            else:
+                self.unload_point = _beside(pose, -UNLOAD_PLACE_OFFSET_MM)
+                world.put_down_cylinder(self.unload_point)
+                beyond = UNLOAD_PLACE_OFFSET_MM + CYLINDER_RADIUS_MM + HAND_RADIUS_MM
+                world.show_hands([_beside(pose, -beyond)])  # stays by the cylinder it put down
+        if self.state == "placing":
+            if self.job == "load":
+                world.show_hands(
+                    [_beside(pose, HAND_SIDE_OFFSET_MM), _beside(pose, -HAND_SIDE_OFFSET_MM)]
+                )
+            self.timer_s -= dt_s
+            if self.timer_s > 0.0:
+                return
+            if self.job == "load":
+                world.set_carrying(True)
+                self.loads += 1
+            else:
+                self.unloads += 1
+            self.state, self.job = "idle", None
+            world.show_hands([])

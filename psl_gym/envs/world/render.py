@@ -1,0 +1,120 @@
+"""Top-down pygame view of a World: walls, cylinders, hands, the robot and its sensor cones.
+
+pygame is imported here only, and this module only when an env renders.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from psl_gym.envs.spaces import IR_MAX_READING
+from psl_gym.envs.world import ir
+from psl_gym.envs.world.hands import HAND_RADIUS_MM
+from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
+from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
+from psl_gym.envs.world.world import World
+
+WINDOW_PX = 600  # the longer side of the view
+MARGIN_MM = 60.0
+CONE_LENGTH_MM = 60.0  # drawn length of a sensor cone
+FLOOR = (235, 235, 225)
+WALL = (110, 110, 110)
+CYLINDER = (150, 95, 45)
+HAND = (235, 180, 150)
+ROBOT = (40, 80, 160)
+SPOT = (120, 170, 120)
+
+
+class Renderer:
+    """Draws worlds into a pygame surface; "human" shows it in a window at ``fps``."""
+
+    def __init__(self, mode: str, fps: int) -> None:
+        if mode == "rgb_array":
+            os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # no window needed
+        import pygame
+
+        self.pygame = pygame
+        self.mode = mode
+        self.fps = fps  # pygame.init() would also open audio: only the display is initialised
+        self.window = None
+        self.clock = pygame.time.Clock()
+        self.surface = None
+
+    def draw(self, world: World) -> np.ndarray | None:
+        pygame = self.pygame
+        x_min, y_min, x_max, y_max = world.layout.bounds
+        x_min, y_min, x_max, y_max = (
+            x_min - MARGIN_MM,
+            y_min - MARGIN_MM,
+            x_max + MARGIN_MM,
+            y_max + MARGIN_MM,
+        )
+        scale = WINDOW_PX / max(x_max - x_min, y_max - y_min)  # px per mm
+        size = (round((x_max - x_min) * scale), round((y_max - y_min) * scale))
+        if self.surface is None or self.surface.get_size() != size:
+            self.surface = pygame.Surface(size)
+
+        def px(point: tuple[float, float]) -> tuple[int, int]:  # world mm (y up) to pixels
+            return round((point[0] - x_min) * scale), round((y_max - point[1]) * scale)
+
+        surface = self.surface
+        surface.fill(FLOOR)
+        layout = world.layout
+        for spot in (layout.load_spot, layout.unload_spot):
+            if spot is not None:
+                pygame.draw.circle(surface, SPOT, px(spot), max(2, round(8 * scale)), 1)
+        for wall in layout.walls:
+            left, top = px((wall.x_min, wall.y_max))
+            right, bottom = px((wall.x_max, wall.y_min))
+            pygame.draw.rect(surface, WALL, (left, top, right - left, bottom - top))
+        for cylinder in world.floor_cylinders():
+            position = world.cylinder_position(cylinder)
+            pygame.draw.circle(surface, CYLINDER, px(position), round(CYLINDER_RADIUS_MM * scale))
+        x, y, heading = world.robot_pose
+        readings = world.ideal_proximity()  # noiseless: drawing draws no random numbers
+        for index, (sx, sy, sensor_deg) in enumerate(ir.SENSOR_POSES):
+            origin = (
+                x + sx * math.cos(heading) - sy * math.sin(heading),
+                y + sx * math.sin(heading) + sy * math.cos(heading),
+            )
+            points = [px(origin)]
+            for offset in (ir.RAY_ANGLES_RAD[0], ir.RAY_ANGLES_RAD[-1]):
+                angle = heading + math.radians(sensor_deg) + offset
+                points.append(
+                    px(
+                        (
+                            origin[0] + CONE_LENGTH_MM * math.cos(angle),
+                            origin[1] + CONE_LENGTH_MM * math.sin(angle),
+                        )
+                    )
+                )
+            level = min(1.0, readings[index] / (IR_MAX_READING / 2))
+            shade = (255, round(235 - 200 * level), round(225 - 200 * level))
+            pygame.draw.polygon(surface, shade, points)
+        pygame.draw.circle(surface, ROBOT, px((x, y)), round(ROBOT_RADIUS_MM * scale))
+        nose = (x + ROBOT_RADIUS_MM * math.cos(heading), y + ROBOT_RADIUS_MM * math.sin(heading))
+        pygame.draw.line(surface, (255, 255, 255), px((x, y)), px(nose), max(1, round(3 * scale)))
+        if world.carrying:
+            radius = round(CYLINDER_RADIUS_MM * scale * 0.8)
+            pygame.draw.circle(surface, CYLINDER, px((x, y)), radius, max(1, round(4 * scale)))
+        for point in world.hand_points:
+            pygame.draw.circle(surface, HAND, px(point), round(HAND_RADIUS_MM * scale))
+        if self.mode == "human":
+            if self.window is None:
+                pygame.display.init()
+                self.window = pygame.display.set_mode(size)
+                pygame.display.set_caption("psl-gym: Khepera II")
+            pygame.event.pump()
+            self.window.blit(surface, (0, 0))
+            pygame.display.flip()
+            self.clock.tick(self.fps)
+            return None
+        return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), (1, 0, 2)).copy()
+
+    def close(self) -> None:
+        if self.window is not None:
+            self.pygame.display.quit()
+            self.window = None

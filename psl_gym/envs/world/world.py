@@ -1,0 +1,250 @@
+"""The simulated arena: a Khepera II, walls, cylinders and the teacher's hands in a pymunk space.
+
+No gymnasium here: the envs, the virtual serial robot and the scripted teachers all drive this.
+The pymunk space is in mm, g and s. The robot is a dynamic body whose velocity is set from the
+wheel speeds before every substep (the wheels' motors are far stronger than anything it meets),
+so pymunk resolves its contacts: it stops at walls and pushes cylinders. Cylinders slide with
+floor friction (a pivot and a gear joint to the static body, the usual top-down friction).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+from psl_gym.envs.world import ir
+from psl_gym.envs.world.hands import HAND_RADIUS_MM, TeacherHands
+from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM, Layout
+from psl_gym.envs.world.robot import ROBOT_MASS_G, ROBOT_RADIUS_MM, DifferentialDrive
+
+SUBSTEP_S = 0.01  # physics at >= 100 Hz
+HANDS_STEP_S = 0.1  # the hands' state machine runs at least this often
+CYLINDER_MASS_G = 35.0  # ASSUMPTION: 5 cm wooden block, about 3 cm high
+FLOOR_FRICTION = 0.4  # cylinder on the arena floor
+GRAVITY_MM_S2 = 9810.0
+WALL_FRICTION = 0.2  # the robot slides along walls it touches
+
+ROBOT, WALL, CYLINDER = 1, 2, 3  # pymunk collision types
+
+
+def _contact_begins(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
+    """pymunk callback: count the robot's current contacts and note that one happened."""
+    kind = "wall" if arbiter.shapes[1].collision_type == WALL else "cylinder"
+    data[kind] += 1
+    data["touched_" + kind] = True
+
+
+def _contact_ends(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
+    kind = "wall" if arbiter.shapes[1].collision_type == WALL else "cylinder"
+    data[kind] -= 1
+
+
+class Cylinder:
+    """A wooden cylinder: a sliding body on the floor, or lifted / carried (out of the space)."""
+
+    def __init__(self, position: tuple[float, float], static_body: pymunk.Body) -> None:
+        moment = pymunk.moment_for_circle(CYLINDER_MASS_G, 0, CYLINDER_RADIUS_MM)
+        self.body = pymunk.Body(CYLINDER_MASS_G, moment)
+        self.body.position = position
+        self.shape = pymunk.Circle(self.body, CYLINDER_RADIUS_MM)
+        self.shape.friction = 0.5
+        self.shape.collision_type = CYLINDER
+        friction_force = FLOOR_FRICTION * CYLINDER_MASS_G * GRAVITY_MM_S2
+        slide = pymunk.PivotJoint(static_body, self.body, (0, 0), (0, 0))
+        spin = pymunk.GearJoint(static_body, self.body, 0.0, 1.0)
+        for joint, limit in ((slide, friction_force), (spin, friction_force * CYLINDER_RADIUS_MM)):
+            joint.max_bias = 0.0  # no position correction: pure friction
+            joint.max_force = limit
+        self.joints = (slide, spin)
+        self.on_floor = True
+
+    def objects(self) -> tuple:
+        return (self.body, self.shape, *self.joints)
+
+
+class World:
+    """One episode's arena; see the module docstring. Units: mm, s, rad, native speed units."""
+
+    def __init__(
+        self,
+        layout: Layout,
+        rng: np.random.Generator,
+        ir_noise: float = 0.1,
+        wheel_noise: float = 0.0,
+    ) -> None:
+        self.layout = layout
+        self.rng = rng
+        self.ir_noise = float(ir_noise)
+        self.wheel_noise = float(wheel_noise)
+        self.time_s = 0.0
+        self.drive = DifferentialDrive()
+        self.space = pymunk.Space()
+        for wall in layout.walls:
+            shape = pymunk.Poly(self.space.static_body, wall.corners())
+            shape.friction = WALL_FRICTION
+            shape.collision_type = WALL
+            self.space.add(shape)
+        self._wall_boxes = np.array(
+            [(w.x_min, w.y_min, w.x_max, w.y_max) for w in layout.walls], dtype=float
+        ).T.copy()
+        x, y, heading = layout.start_pose
+        self.body = pymunk.Body(ROBOT_MASS_G, pymunk.moment_for_circle(ROBOT_MASS_G, 0, 35.0))
+        self.body.position = (x, y)
+        self.body.angle = heading
+        robot_shape = pymunk.Circle(self.body, ROBOT_RADIUS_MM)
+        robot_shape.friction = WALL_FRICTION
+        robot_shape.collision_type = ROBOT
+        self.space.add(self.body, robot_shape)
+        # Contacts are counted when they begin and end (a per-substep callback costs too much).
+        self._contacts = dict(wall=0, cylinder=0, touched_wall=False, touched_cylinder=False)
+        for other in (WALL, CYLINDER):
+            self.space.on_collision(
+                ROBOT, other, begin=_contact_begins, separate=_contact_ends, data=self._contacts
+            )
+        self.cylinders = [Cylinder(p, self.space.static_body) for p in layout.cylinders]
+        for cylinder in self.cylinders:
+            self.space.add(*cylinder.objects())
+        self.carried: Cylinder | None = None
+        if layout.start_carrying:
+            self.carried = Cylinder(layout.start_pose[:2], self.space.static_body)
+            self.carried.on_floor = False
+            self.cylinders.append(self.carried)
+        self.hand_points: list[tuple[float, float]] = []
+        self.residual = rng.integers(ir.RESIDUAL_RANGE[0], ir.RESIDUAL_RANGE[1] + 1, 8)
+        self.collided = False  # touched a wall during the last advance
+        self.pushed = False  # touched a cylinder during the last advance
+        self.hands = TeacherHands(self)
+
+    # --- the robot's interface (what the serial protocol offers) ---
+
+    def set_wheel_speeds(self, left: int, right: int) -> None:
+        """Command wheel speeds (native units, clipped to +-127); the actual speeds ramp to them."""
+        self.drive.set_target(left, right)
+
+    @property
+    def wheel_speeds(self) -> tuple[int, int]:
+        return self.drive.speeds
+
+    @property
+    def position_counters(self) -> tuple[int, int]:
+        """Encoder pulses per wheel (0.08 mm each)."""
+        return int(self.drive.left_pulses), int(self.drive.right_pulses)
+
+    def set_position_counters(self, left: int, right: int) -> None:
+        self.drive.left_pulses, self.drive.right_pulses = float(left), float(right)
+
+    def read_proximity(self) -> np.ndarray:
+        """The 8 IR proximity readings (int 0..1023, higher = closer), noisy."""
+        return ir.readings(self._ray_distances(), self.residual, self.rng, self.ir_noise)
+
+    def ideal_proximity(self) -> np.ndarray:
+        """The readings without noise (draws no random numbers): for rendering and tests."""
+        return ir.readings(self._ray_distances(), self.residual, self.rng, 0.0)
+
+    def _ray_distances(self) -> np.ndarray:
+        """Every IR ray's distance (mm) to the walls, the floor cylinders and the hands."""
+        circles = [(*self.cylinder_position(c), CYLINDER_RADIUS_MM) for c in self.floor_cylinders()]
+        circles += [(x, y, HAND_RADIUS_MM) for x, y in self.hand_points]
+        circles = np.array(circles, dtype=float).reshape(-1, 3).T
+        return ir.ray_distances(self.robot_pose, self._wall_boxes, circles)
+
+    def read_ambient(self) -> np.ndarray:
+        """The 8 ambient-light readings: a dim room, ~500 everywhere (a simple model on purpose)."""
+        noise = self.rng.uniform(-self.ir_noise, self.ir_noise, 8) if self.ir_noise else 0.0
+        return np.rint(ir.AMBIENT_DARK * (1.0 + noise)).astype(np.int64)
+
+    # --- time ---
+
+    def advance(self, dt_s: float) -> None:
+        """Run physics (substeps of <= 10 ms) and the teacher's hands for ``dt_s`` seconds."""
+        if not dt_s >= 0.0 or not math.isfinite(dt_s):
+            raise ValueError(f"dt_s must be a finite time >= 0 s, got {dt_s!r}")
+        contacts = self._contacts
+        contacts["touched_wall"] = contacts["wall"] > 0
+        contacts["touched_cylinder"] = contacts["cylinder"] > 0
+        remaining = dt_s
+        while remaining > 1e-12:
+            chunk = min(remaining, HANDS_STEP_S)
+            self._physics(chunk)
+            self.hands.update(chunk)
+            remaining -= chunk
+        self.collided = contacts["touched_wall"]
+        self.pushed = contacts["touched_cylinder"]
+
+    def _physics(self, dt_s: float) -> None:
+        substeps = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
+        sub_dt = dt_s / substeps
+        if self.wheel_noise > 0.0:
+            self.drive.set_slip(*(1.0 + self.wheel_noise * self.rng.standard_normal(2)))
+        body, step, contacts = self.body, self.space.step, self._contacts
+        # A free body keeps its velocity between substeps, so we re-aim it only when it turns,
+        # touches something or the wheel speeds change (setting a pymunk attribute costs ~2 us).
+        last = None
+        for motion in self.drive.advance(sub_dt, substeps):
+            forward, turn = motion
+            if turn != 0.0 or motion != last or contacts["wall"] or contacts["cylinder"]:
+                angle = body.angle
+                body.velocity = (forward * math.cos(angle), forward * math.sin(angle))
+                body.angular_velocity = turn
+                last = motion
+            step(sub_dt)
+        self.time_s += dt_s
+
+    # --- privileged state (for tasks, teachers, rendering) ---
+
+    @property
+    def robot_pose(self) -> tuple[float, float, float]:
+        """(x_mm, y_mm, heading_rad in [-pi, pi))."""
+        x, y = self.body.position
+        heading = (self.body.angle + math.pi) % (2 * math.pi) - math.pi
+        return (x, y, heading)
+
+    @property
+    def carrying(self) -> bool:
+        return self.carried is not None
+
+    def floor_cylinders(self) -> list[Cylinder]:
+        return [c for c in self.cylinders if c.on_floor]
+
+    def cylinder_position(self, cylinder: Cylinder) -> tuple[float, float]:
+        if cylinder is self.carried:
+            return self.robot_pose[:2]
+        x, y = cylinder.body.position
+        return (x, y)
+
+    def nearest_cylinder(self, point: tuple[float, float]) -> Cylinder | None:
+        """The floor cylinder nearest to ``point``, or None."""
+        floor = self.floor_cylinders()
+        if not floor:
+            return None
+        return min(floor, key=lambda c: math.dist(self.cylinder_position(c), point))
+
+    # --- what the teacher's hands do ---
+
+    def show_hands(self, points: list[tuple[float, float]]) -> None:
+        """Put the hands at ``points``: the IR sees them; they push nothing (not in the space)."""
+        self.hand_points = list(points)
+
+    def lift_cylinder(self, cylinder: Cylinder) -> None:
+        """Take a cylinder off the floor (the IR no longer sees it)."""
+        self.space.remove(*cylinder.objects())
+        cylinder.on_floor = False
+
+    def set_carrying(self, carrying: bool) -> None:
+        """Put the lifted cylinder on the robot (True) or forget the carried one (False)."""
+        if carrying:
+            self.carried = next(c for c in self.cylinders if not c.on_floor)
+        else:
+            self.carried = None
+
+    def put_down_cylinder(self, point: tuple[float, float]) -> None:
+        """Take the carried cylinder off the robot and stand it on the floor at ``point``."""
+        cylinder = self.carried
+        self.carried = None
+        cylinder.body.position = point
+        cylinder.body.velocity = (0.0, 0.0)
+        cylinder.body.angular_velocity = 0.0
+        cylinder.on_floor = True
+        self.space.add(*cylinder.objects())
