@@ -128,6 +128,7 @@ def evaluate_policy_on_env(
 
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
+    label = policy if isinstance(policy, str) else type(policy).__name__
     env, policy = _prepare(env_id, policy, env_kwargs or {})
     results = []
     try:
@@ -147,7 +148,7 @@ def evaluate_policy_on_env(
     no_matches = [r["no_match"] for r in results if r["no_match"] is not None]
     return {
         "env_id": env_id,
-        "agent": type(policy).__name__,
+        "agent": label,
         "episodes": episodes,
         "seed": seed,
         "success_rate": sum(r["success"] for r in results) / episodes,

@@ -5,7 +5,7 @@ import minari
 import numpy as np
 import pytest
 
-from psl_gym.agents.encoding import EventEncoder
+from psl_gym.agents.psl_agent import demonstration_events
 from psl_gym.envs.spaces import action_space, native_speeds, observation_space
 from psl_gym.recording import (
     DatasetWriter,
@@ -156,10 +156,9 @@ def test_demonstrations_carry_episodes_and_recording_settings(datasets_path):
     demos = load_demonstrations(["a-v0", "b-v0"])
     assert len(demos.episodes) == 3 and demos.max_speeds == [20, 20, 40]
     assert demos.env_ids == [FAKE_ID] and demos.max_speed == 40
-    events = EventEncoder().episode_events(
-        demos.episodes[2].observations, demos.episodes[2].actions, 40
-    )
-    assert events[1] == (40, 40)  # full speed at max_speed 40: native units, not fractions
+    sequences = demonstration_events(demos)
+    assert [len(sequence) for sequence in sequences] == [2 * len(e) + 1 for e in demos.episodes]
+    assert sequences[2][1] == (40, 40)  # full speed at max_speed 40: native units, not fractions
 
 
 def test_datasets_of_other_spaces_or_envs_are_refused(datasets_path):

@@ -101,10 +101,7 @@ class PSLAgent:
             observation_space=demos.observation_space,
             action_space=demos.action_space,
         )
-        sequences = [
-            agent.encoder.episode_events(episode.observations, episode.actions, speed)
-            for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
-        ]
+        sequences = demonstration_events(demos, agent.encoder)
         agent.fit(
             sequences, target_accuracy=target_accuracy, max_passes=max_passes, criterion=criterion
         )
@@ -264,6 +261,15 @@ class PSLAgent:
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def demonstration_events(demos: Any, encoder: EventEncoder | None = None) -> list[list[Event]]:
+    """The event sequence of every episode of ``demos`` (``recording.load_demonstrations``)."""
+    encoder = encoder or EventEncoder()
+    return [
+        encoder.episode_events(episode.observations, episode.actions, speed)
+        for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
+    ]
 
 
 def _action_accuracy(sequences: list[list[Event]], traces: list[Any]) -> float:
