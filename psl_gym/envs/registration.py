@@ -9,6 +9,13 @@ ENV_SPECS: list[tuple[str, str, int | None, dict]] = [
     # Filled in by the env modules' authors: e.g.
     # ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),
     ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),  # Task 1, 60 s
+    # The real robot: a generous 5 min limit so evaluate/teleop episodes end (override freely).
+    (
+        "KheperaSerial-v0",
+        "psl_gym.envs.hardware.serial_env:KheperaSerialEnv",
+        3000,
+        {"nondeterministic": True},
+    ),
 ]
 
 

@@ -1,0 +1,278 @@
+"""A pyserial connection to a Khepera II speaking SerCom: one method per command.
+
+Serial settings are the robot's: 8 data bits, no parity, 2 stop bits, no flow control, 9600
+baud unless the robot's start mode selects another rate. Any pyserial URL works as the port
+(``/dev/ttyUSB0``, ``socket://host:port``, ``loop://``), through ``serial.serial_for_url``.
+
+The rules every command follows:
+
+- before a request, stale input (a late reply to an earlier request) is discarded;
+- each attempt waits at most ``timeout_s`` for the reply line, so a command returns or raises
+  within ``(1 + retries) * timeout_s`` (:attr:`KheperaDriver.command_budget_s`);
+- a lost reply (nothing at all arrived) is retried ``retries`` times, re-sending the request;
+  every command is idempotent except an LED toggle, which is never re-sent;
+- a reply that arrived but is wrong is not retried: a wrong baud rate garbles every reply,
+  and retrying would only hide it. It raises :class:`ProtocolError` with the bytes received.
+
+At connect the power-up banner is flushed (input discarded, then every line before the reply
+to ``B`` is kept in :attr:`KheperaDriver.banner`) and the BIOS version checked.
+"""
+
+from __future__ import annotations
+
+import time
+from types import TracebackType
+
+import serial
+
+from psl_gym.envs.hardware.protocol import (
+    DEFAULT_LINE_ENDING,
+    REPLY_END,
+    KheperaError,
+    PositionCounters,
+    ProtocolError,
+    Reply,
+    RobotDisconnected,
+    RobotTimeout,
+    UnsupportedFirmware,
+    Versions,
+    WheelSpeeds,
+    encode_request,
+    parse_reply,
+    version_tuple,
+)
+
+try:  # reset_input_buffer on a vanished tty raises termios.error, which is not an OSError
+    from termios import error as _TermiosError
+except ImportError:  # Windows
+    _TermiosError = OSError
+PORT_ERRORS = (serial.SerialException, OSError, _TermiosError)
+
+__all__ = [
+    "KheperaDriver",
+    "KheperaError",
+    "ProtocolError",
+    "RobotDisconnected",
+    "RobotTimeout",
+    "UnsupportedFirmware",
+]
+
+DEFAULT_BAUDRATE = 9600
+DEFAULT_TIMEOUT_S = 0.25  # an N exchange takes ~50 ms at 9600 baud
+DEFAULT_RETRIES = 1
+SUPPORTED_BIOS_MAJOR = 5  # the Khepera II's BIOS 5.x (DESIGN.md §5: b,5.02,5.01)
+MAX_REPLY_BYTES = 256  # longer than any reply: a line this long without an end is garbage
+MAX_BANNER_LINES = 50
+
+
+class KheperaDriver:
+    """An open connection to one robot; use as a context manager or call :meth:`close`.
+
+    >>> from psl_gym.envs.hardware.virtual_robot import StubWorld, VirtualRobot
+    >>> with VirtualRobot(StubWorld()) as robot, KheperaDriver(robot.port) as khepera:
+    ...     khepera.set_speeds(10, -10)
+    ...     khepera.read_speeds()
+    WheelSpeeds(left=10, right=-10)
+    """
+
+    def __init__(
+        self,
+        port: str,
+        baudrate: int = DEFAULT_BAUDRATE,
+        timeout_s: float = DEFAULT_TIMEOUT_S,
+        retries: int = DEFAULT_RETRIES,
+        line_ending: str = DEFAULT_LINE_ENDING,
+        check_version: bool = True,
+    ) -> None:
+        if not timeout_s > 0:
+            raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
+        if not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be a non-negative integer, got {retries!r}")
+        encode_request("B", line_ending=line_ending)  # validates line_ending early
+        self.port = port
+        self.timeout_s = float(timeout_s)
+        self.retries = retries
+        self.line_ending = line_ending
+        self.banner: list[bytes] = []
+        self._pending = bytearray()  # bytes read past the end of the last line
+        try:
+            self._serial = serial.serial_for_url(
+                port,
+                baudrate=baudrate,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_TWO,
+                timeout=self.timeout_s,
+                write_timeout=self.timeout_s,
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise RobotDisconnected(f"could not open port {port!r}: {exc}") from exc
+        try:
+            self.versions = self._handshake()
+            if check_version:
+                self._check_version(self.versions)
+        except BaseException:
+            self._serial.close()
+            raise
+
+    # --- the commands ----------------------------------------------------------------------
+
+    def read_versions(self) -> Versions:
+        """``B``: the BIOS and protocol versions."""
+        return self.command("B")
+
+    def set_speeds(self, left: int, right: int) -> None:
+        """``D``: wheel speeds in native units (8 mm/s each, -127..127)."""
+        self.command("D", (left, right))
+
+    def read_speeds(self) -> WheelSpeeds:
+        """``E``: the current wheel speeds in native units."""
+        return self.command("E")
+
+    def set_position_counters(self, left: int, right: int) -> None:
+        """``G``: overwrite the encoder counters (pulses)."""
+        self.command("G", (left, right))
+
+    def read_position_counters(self) -> PositionCounters:
+        """``H``: the encoder counters (pulses of 0.08 mm)."""
+        return self.command("H")
+
+    def read_proximity(self) -> tuple[int, ...]:
+        """``N``: the 8 IR proximity readings, 0 (far) to 1023 (touching)."""
+        return self.command("N")
+
+    def read_ambient(self) -> tuple[int, ...]:
+        """``O``: the 8 ambient-light readings (~500 in the dark)."""
+        return self.command("O")
+
+    def set_led(self, led: int, action: int) -> None:
+        """``L``: LED ``led`` (0 or 1) off (0), on (1) or toggle (2)."""
+        self.command("L", (led, action), retry=action != 2)
+
+    def stop(self) -> bool:
+        """Send ``D,0,0`` without raising; True if the robot confirmed it.
+
+        Used on every failure path: the robot must not keep driving after an error.
+        """
+        if not self._serial.is_open:
+            return False
+        try:
+            self.set_speeds(0, 0)
+        except (KheperaError, *PORT_ERRORS):
+            return False
+        return True
+
+    # --- the exchange ------------------------------------------------------------------------
+
+    @property
+    def command_budget_s(self) -> float:
+        """The longest any command takes before it returns or raises."""
+        return (1 + self.retries) * self.timeout_s
+
+    def command(self, letter: str, args: tuple[int, ...] = (), retry: bool = True) -> Reply:
+        """Send one request and return its parsed reply (see :func:`protocol.parse_reply`)."""
+        request = encode_request(letter, args, self.line_ending)
+        attempts = 1 + (self.retries if retry else 0)
+        for _ in range(attempts):
+            self._discard_input()
+            self._write(request)
+            line = self._read_line()
+            if line:
+                return parse_reply(letter, line)
+        raise RobotTimeout(
+            f"no reply to {request!r} from {self.port!r} within {self.timeout_s} s "
+            f"({attempts} attempt{'s' if attempts > 1 else ''})"
+        )
+
+    def _handshake(self) -> Versions:
+        """Flush the banner and read the versions: lines before ``b,...`` are banner."""
+        self._discard_input()
+        for _ in range(1 + self.retries):
+            self._write(encode_request("B", (), self.line_ending))
+            for _ in range(MAX_BANNER_LINES):
+                line = self._read_line()
+                if not line:
+                    break  # lost: send B again
+                if line.startswith(b"b,"):
+                    return parse_reply("B", line)
+                self.banner.append(line)
+        if self.banner:  # something answers, but not SerCom: a wrong baud garbles every line
+            raise ProtocolError(
+                f"no reply to B from {self.port!r}, only other lines: is the baud right?",
+                b"".join(self.banner[-3:]),
+            )
+        raise RobotTimeout(f"no reply to B from {self.port!r}: is the robot on, at this baud?")
+
+    def _check_version(self, versions: Versions) -> None:
+        if version_tuple(versions.bios)[0] != SUPPORTED_BIOS_MAJOR:
+            raise UnsupportedFirmware(
+                f"BIOS {versions.bios} is not a Khepera II BIOS {SUPPORTED_BIOS_MAJOR}.x "
+                "(pass check_version=False to try anyway)",
+                ",".join(("b", *versions)).encode("ascii"),
+            )
+
+    def _discard_input(self) -> None:
+        self._pending = bytearray()
+        try:
+            self._serial.reset_input_buffer()
+        except PORT_ERRORS as exc:
+            raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
+
+    def _write(self, data: bytes) -> None:
+        try:
+            self._serial.write(data)
+        except serial.SerialTimeoutException as exc:
+            raise RobotTimeout(f"could not send {data!r} within {self.timeout_s} s") from exc
+        except PORT_ERRORS as exc:
+            raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
+
+    def _read_line(self) -> bytes:
+        """One reply line within ``timeout_s``; b"" if nothing came; ProtocolError if partial.
+
+        pyserial's ``read_until`` can overrun its timeout by a whole timeout (each byte's read
+        gets the full timeout), so the deadline is enforced here. Bytes after the line's end
+        stay in ``_pending`` for the next line (the banner arrives as several lines at once).
+        """
+        deadline = time.monotonic() + self.timeout_s
+        try:
+            while b"\n" not in self._pending:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or len(self._pending) > MAX_REPLY_BYTES:
+                    break
+                self._serial.timeout = remaining
+                self._pending += self._serial.read(max(1, self._serial.in_waiting))
+        except PORT_ERRORS as exc:
+            raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
+        end = self._pending.find(b"\n") + 1
+        if not end:
+            partial, self._pending = bytes(self._pending), bytearray()
+            if partial:
+                raise ProtocolError(f"incomplete reply within {self.timeout_s} s", partial)
+            return b""
+        line, self._pending = bytes(self._pending[:end]), self._pending[end:]
+        if not line.endswith(REPLY_END):
+            raise ProtocolError("reply not ended by \\r\\n", line)
+        return line
+
+    # --- lifetime ----------------------------------------------------------------------------
+
+    @property
+    def is_open(self) -> bool:
+        return self._serial.is_open
+
+    def close(self) -> None:
+        """Stop the motors (best effort) and close the port; safe to call twice."""
+        if self._serial.is_open:
+            self.stop()
+            self._serial.close()
+
+    def __enter__(self) -> KheperaDriver:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()

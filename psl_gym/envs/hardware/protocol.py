@@ -1,0 +1,226 @@
+"""The Khepera II "SerCom" ASCII protocol: encoding requests, parsing replies (DESIGN.md §5).
+
+Both ends live here so that the driver and the virtual robot cannot disagree on a format: the
+driver encodes requests and parses replies, the virtual robot parses requests and formats
+replies. No serial port and no gymnasium here, only bytes.
+
+A request is an upper-case letter, comma-separated decimal arguments and a line ending; the
+reply starts with the same letter in lower case and ends with ``\\r\\n``:
+
+>>> encode_request("D", (10, -10))
+b'D,10,-10\\r'
+>>> parse_reply("N", b"n,12,5,0,1023,44,60,7,9\\r\\n")
+(12, 5, 0, 1023, 44, 60, 7, 9)
+>>> parse_reply("H", b"h,-120,340\\r\\n")
+PositionCounters(left=-120, right=340)
+>>> parse_request(b"L,1,2\\r")
+('L', (1, 2))
+>>> format_reply("E", (3, -4))
+b'e,3,-4\\r\\n'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from numbers import Integral
+from typing import NamedTuple
+
+from psl_gym.envs.spaces import NATIVE_SPEED_LIMIT, NUM_IR_SENSORS
+
+REPLY_END = b"\r\n"
+LINE_ENDINGS = ("\r", "\n", "\r\n")  # the firmware accepts CR or LF after a request
+DEFAULT_LINE_ENDING = "\r"
+UNKNOWN_COMMAND_REPLY = b"Command not found\r\n"  # seen in K-Team's kMatlab docs
+PROTOCOL_ERROR_REPLY = b"z,Protocol error\r\n"  # malformed arguments (KiKS; likely firmware)
+COUNTER_LIMIT = 2**31 - 1  # position counters are 32-bit signed pulse counts
+LED_ACTIONS = {0: "off", 1: "on", 2: "toggle"}
+NUM_LEDS = 2
+
+
+class KheperaError(Exception):
+    """Base class of every failure talking to the robot."""
+
+
+class RobotTimeout(KheperaError):
+    """No (complete) reply arrived within the timeout, after the retries."""
+
+
+class RobotDisconnected(KheperaError):
+    """The port could not be opened, or it went away (cable pulled, robot off, pty closed)."""
+
+
+class ProtocolError(KheperaError):
+    """A reply that is not what the firmware sends for the request; ``received`` holds its bytes."""
+
+    def __init__(self, message: str, received: bytes = b"") -> None:
+        super().__init__(f"{message}: received {received!r}")
+        self.received = received
+
+
+class UnsupportedFirmware(ProtocolError):
+    """The robot answered ``B`` with versions this driver was not written for."""
+
+
+class Versions(NamedTuple):
+    """The reply to ``B``: BIOS and protocol versions, as the firmware prints them."""
+
+    bios: str
+    protocol: str
+
+
+class WheelSpeeds(NamedTuple):
+    """The reply to ``E``, in native speed units (1 unit = 8 mm/s)."""
+
+    left: int
+    right: int
+
+
+class PositionCounters(NamedTuple):
+    """The reply to ``H``, in encoder pulses (0.08 mm each)."""
+
+    left: int
+    right: int
+
+
+@dataclass(frozen=True)
+class CommandSpec:
+    """One SerCom command: its request arguments' valid ranges and its reply's shape."""
+
+    letter: str
+    meaning: str
+    arg_ranges: tuple[tuple[int, int], ...]  # inclusive (low, high) per request argument
+    reply_values: int  # number of comma-separated values after the reply letter
+
+
+_SPEED = (-NATIVE_SPEED_LIMIT, NATIVE_SPEED_LIMIT)
+_COUNTER = (-COUNTER_LIMIT - 1, COUNTER_LIMIT)
+COMMANDS: dict[str, CommandSpec] = {
+    spec.letter: spec
+    for spec in (
+        CommandSpec("B", "read BIOS and protocol versions", (), 2),
+        CommandSpec("D", "set wheel speeds (native units)", (_SPEED, _SPEED), 0),
+        CommandSpec("E", "read wheel speeds (native units)", (), 2),
+        CommandSpec("G", "set position counters (pulses)", (_COUNTER, _COUNTER), 0),
+        CommandSpec("H", "read position counters (pulses)", (), 2),
+        CommandSpec("N", "read the 8 proximity sensors", (), NUM_IR_SENSORS),
+        CommandSpec("O", "read the 8 ambient-light sensors", (), NUM_IR_SENSORS),
+        CommandSpec("L", "LED n off (0) / on (1) / toggle (2)", ((0, NUM_LEDS - 1), (0, 2)), 0),
+    )
+}
+
+
+def _spec(letter: str) -> CommandSpec:
+    try:
+        return COMMANDS[letter]
+    except KeyError:
+        raise ValueError(f"unknown SerCom command {letter!r}; known: {sorted(COMMANDS)}") from None
+
+
+def _checked_args(spec: CommandSpec, args: tuple) -> tuple[int, ...]:
+    """``args`` as plain ints (numpy integers welcome); ValueError names the first bad one."""
+    if len(args) != len(spec.arg_ranges):
+        raise ValueError(f"{spec.letter} takes {len(spec.arg_ranges)} arguments, got {args!r}")
+    for value, (low, high) in zip(args, spec.arg_ranges, strict=True):
+        if isinstance(value, bool) or not isinstance(value, Integral) or not low <= value <= high:
+            raise ValueError(
+                f"{spec.letter} argument {value!r} must be an integer from {low} to {high}"
+            )
+    return tuple(int(value) for value in args)
+
+
+def encode_request(
+    letter: str, args: tuple[int, ...] = (), line_ending: str = DEFAULT_LINE_ENDING
+) -> bytes:
+    """The bytes of one request; arguments are checked against the firmware's ranges."""
+    if line_ending not in LINE_ENDINGS:
+        raise ValueError(f"line_ending must be one of {LINE_ENDINGS!r}, got {line_ending!r}")
+    args = _checked_args(_spec(letter), tuple(args))
+    return ",".join([letter, *map(str, args)]).encode("ascii") + line_ending.encode("ascii")
+
+
+Reply = Versions | WheelSpeeds | PositionCounters | tuple[int, ...] | None
+
+
+def parse_reply(letter: str, raw: bytes) -> Reply:
+    """The typed result of the reply ``raw`` (one line, with or without ``\\r\\n``) to ``letter``.
+
+    Returns ``None`` for commands whose reply carries no values (D, G, L), a tuple of 8 ints for
+    N and O. Anything else the firmware would not send raises :class:`ProtocolError`.
+    """
+    spec = _spec(letter)
+    text_bytes = raw[:-2] if raw.endswith(REPLY_END) else raw.rstrip(b"\r\n")
+    try:
+        text = text_bytes.decode("ascii")
+    except UnicodeDecodeError:
+        raise ProtocolError(f"non-ASCII reply to {letter}", raw) from None
+    fields = text.split(",")
+    if fields[0] != letter.lower():
+        raise ProtocolError(f"expected a reply starting with {letter.lower()!r}", raw)
+    values = fields[1:]
+    if len(values) != spec.reply_values:
+        raise ProtocolError(f"expected {spec.reply_values} values in the reply to {letter}", raw)
+    if letter == "B":
+        if not all(_is_version(v) for v in values):
+            raise ProtocolError("malformed version numbers", raw)
+        return Versions(*values)
+    if spec.reply_values == 0:
+        return None
+    if not all(_is_int(v) for v in values):
+        raise ProtocolError(f"non-integer value in the reply to {letter}", raw)
+    numbers = tuple(int(v) for v in values)
+    if letter == "E":
+        return WheelSpeeds(*numbers)
+    if letter == "H":
+        return PositionCounters(*numbers)
+    return numbers
+
+
+def _is_int(text: str) -> bool:
+    digits = text[1:] if text[:1] == "-" else text
+    return digits.isascii() and digits.isdigit()
+
+
+def _is_version(text: str) -> bool:
+    return all(part.isascii() and part.isdigit() for part in text.split("."))
+
+
+def version_tuple(version: str) -> tuple[int, ...]:
+    """``"5.02"`` -> ``(5, 2)``, for comparing firmware versions."""
+    return tuple(int(part) for part in version.split("."))
+
+
+# --- the robot's side, used by the virtual robot --------------------------------------------
+
+
+class MalformedRequest(Exception):
+    """A request the firmware rejects; ``reply`` is what it answers."""
+
+    def __init__(self, reply: bytes) -> None:
+        super().__init__(reply.decode("ascii", "replace").strip())
+        self.reply = reply
+
+
+def parse_request(raw: bytes) -> tuple[str, tuple[int, ...]]:
+    """The command letter and integer arguments of one request line (terminator optional).
+
+    An unknown letter raises :class:`MalformedRequest` carrying ``Command not found``; bad
+    arguments raise it carrying ``z,Protocol error``, the firmware's answers.
+    """
+    fields = raw.strip(b"\r\n").decode("ascii", "replace").split(",")
+    letter = fields[0]
+    if letter not in COMMANDS:
+        raise MalformedRequest(UNKNOWN_COMMAND_REPLY)
+    if not all(_is_int(f) for f in fields[1:]):
+        raise MalformedRequest(PROTOCOL_ERROR_REPLY)
+    try:
+        return letter, _checked_args(COMMANDS[letter], tuple(int(f) for f in fields[1:]))
+    except ValueError:
+        raise MalformedRequest(PROTOCOL_ERROR_REPLY) from None
+
+
+def format_reply(letter: str, values: tuple = ()) -> bytes:
+    """The firmware's reply line to ``letter`` carrying ``values``."""
+    spec = _spec(letter)
+    if len(values) != spec.reply_values:
+        raise ValueError(f"the reply to {letter} has {spec.reply_values} values, got {values!r}")
+    return ",".join([letter.lower(), *map(str, values)]).encode("ascii") + REPLY_END

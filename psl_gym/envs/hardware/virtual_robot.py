@@ -1,0 +1,365 @@
+"""Run a virtual Khepera II on a pseudo-terminal, backed by a simulated world (prints its path).
+
+The virtual robot answers SerCom on a pty exactly as the firmware formats it (DESIGN.md §5), so
+``KheperaSerial-v0`` and the driver can be exercised end to end without the robot. Its world
+advances in real time, by the wall-clock time between requests; optionally the line's byte rate
+at the chosen baud is emulated (8N2 is 11 bits per byte: an N exchange at 9600 baud takes
+~50 ms). Tests inject faults: reply delay, dropped and garbled replies, a hang-up, a banner.
+
+The world is anything with the :class:`RobotWorld` methods: the simulated world of a task env
+(``gym.make(env_id).unwrapped.world``) or :class:`StubWorld`, a bare kinematic robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import select
+import sys
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from types import TracebackType
+from typing import Protocol
+
+import numpy as np
+
+from psl_gym.envs.hardware.protocol import (
+    NUM_LEDS,
+    MalformedRequest,
+    format_reply,
+    parse_request,
+)
+from psl_gym.envs.spaces import NUM_IR_SENSORS, SPEED_UNIT_MM_S, STAGE_DURATION_S
+from psl_gym.envs.world.robot import PULSES_PER_UNIT_S, WHEEL_SPACING_MM
+
+BITS_PER_BYTE = 11  # start bit, 8 data bits, 2 stop bits
+VERSIONS = ("5.02", "5.01")  # BIOS, protocol (DESIGN.md §5)
+# Our own stand-in: the real robot's banner text is not documented in our sources.
+DEFAULT_BANNER = b"\r\nKhepera II (virtual)\r\nBIOS 5.02, protocol 5.01\r\n"
+POLL_INTERVAL_S = 0.02  # how often the serving thread checks for a stop request
+
+
+class RobotWorld(Protocol):
+    """What the virtual robot needs from a world (the simulated world has all of it)."""
+
+    wheel_speeds: tuple[int, int]
+    position_counters: tuple[int, int]
+
+    def set_wheel_speeds(self, left: int, right: int) -> None: ...
+    def advance(self, dt_s: float) -> None: ...
+    def read_proximity(self) -> np.ndarray: ...
+    def read_ambient(self) -> np.ndarray: ...
+    def set_position_counters(self, left: int, right: int) -> None: ...
+
+
+class StubWorld:
+    """A differential-drive robot alone in an empty square: constant IR, exact kinematics.
+
+    For testing the line without the simulator: wheels follow commands at once (no ramp).
+    """
+
+    def __init__(self, proximity: tuple[int, ...] = (50,) * 8, ambient: int = 500) -> None:
+        if len(proximity) != NUM_IR_SENSORS:
+            raise ValueError(f"proximity needs {NUM_IR_SENSORS} readings, got {proximity!r}")
+        self.proximity = np.asarray(proximity, dtype=np.int64)
+        self.ambient = np.full(NUM_IR_SENSORS, ambient, dtype=np.int64)
+        self.wheel_speeds = (0, 0)
+        self.robot_pose = (0.0, 0.0, 0.0)  # x mm, y mm, heading rad
+        self.time_s = 0.0
+        self._pulses = [0.0, 0.0]
+
+    @property
+    def position_counters(self) -> tuple[int, int]:
+        return int(self._pulses[0]), int(self._pulses[1])
+
+    def set_position_counters(self, left: int, right: int) -> None:
+        self._pulses = [float(left), float(right)]
+
+    def set_wheel_speeds(self, left: int, right: int) -> None:
+        self.wheel_speeds = (int(left), int(right))
+
+    def advance(self, dt_s: float) -> None:
+        left, right = (s * SPEED_UNIT_MM_S * dt_s for s in self.wheel_speeds)  # mm
+        x, y, heading = self.robot_pose
+        heading_mid = heading + (right - left) / (2 * WHEEL_SPACING_MM)
+        forward = (left + right) / 2
+        self.robot_pose = (
+            x + forward * math.cos(heading_mid),
+            y + forward * math.sin(heading_mid),
+            heading + (right - left) / WHEEL_SPACING_MM,
+        )
+        for wheel, speed in enumerate(self.wheel_speeds):
+            self._pulses[wheel] += speed * PULSES_PER_UNIT_S * dt_s
+        self.time_s += dt_s
+
+    def read_proximity(self) -> np.ndarray:
+        return self.proximity.copy()
+
+    def read_ambient(self) -> np.ndarray:
+        return self.ambient.copy()
+
+
+@dataclass
+class Faults:
+    """Faults to inject; counts apply to the next replies, the delay to every reply."""
+
+    reply_delay_s: float = 0.0
+    drop_replies: int = 0  # the next n replies are never sent (a lost reply)
+    garble_replies: int = 0  # the next n replies are corrupted (line noise, wrong baud)
+    hang_up: bool = False  # the next request closes the line instead of being answered
+
+
+def garble(reply: bytes) -> bytes:
+    """Line noise: every byte but the terminator flipped, so no parser can accept it."""
+    return bytes(b ^ 0x5A for b in reply[:-2]) + reply[-2:]
+
+
+class VirtualRobot:
+    """A SerCom robot on a pty: :attr:`port` is the path a client opens.
+
+    ``baud`` emulates the line's byte rate (None: instant replies). ``banner`` is printed
+    before the first reply, as a robot powered up just as the client connected.
+
+    >>> with VirtualRobot(StubWorld()) as robot:
+    ...     robot.port.startswith("/dev/")
+    True
+    """
+
+    def __init__(
+        self, world: RobotWorld, baud: int | None = None, banner: bytes | None = None
+    ) -> None:
+        if baud is not None and (not isinstance(baud, int) or baud <= 0):
+            raise ValueError(f"baud must be a positive integer or None, got {baud!r}")
+        self.world = world
+        self.byte_time_s = BITS_PER_BYTE / baud if baud else 0.0
+        self.faults = Faults()
+        self.requests: list[bytes] = []  # every request line received, oldest first
+        self.last_speed_command: tuple[int, int] | None = None  # the last valid D's speeds
+        self.leds = [0] * NUM_LEDS
+        self._pending_banner = banner
+        self._changed = threading.Condition()  # guards the world, the faults and the logs
+        self._stopping = threading.Event()
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no echo, no line editing: a raw serial line
+        os.set_blocking(self._master, False)  # never block on a client that stopped reading
+        self.port = os.ttyname(self._slave)
+        self.connected = True
+        self._thread = threading.Thread(target=self._serve, name="virtual-khepera", daemon=True)
+        self._last_advance_s = time.monotonic()
+
+    # --- control from tests ------------------------------------------------------------------
+
+    def inject(self, **changes: float | int | bool) -> None:
+        """Change :class:`Faults` fields, e.g. ``inject(drop_replies=2)``."""
+        known = {f.name for f in fields(Faults)}
+        unknown = set(changes) - known
+        if unknown:
+            raise ValueError(f"unknown faults {sorted(unknown)}; known: {sorted(known)}")
+        with self._changed:
+            for name, value in changes.items():
+                setattr(self.faults, name, value)
+
+    def wait_for(self, predicate: Callable[[VirtualRobot], bool], timeout_s: float) -> bool:
+        """Wait until ``predicate(self)`` holds (checked after each request); its last value."""
+        with self._changed:
+            return self._changed.wait_for(lambda: predicate(self), timeout=timeout_s)
+
+    # --- lifetime ----------------------------------------------------------------------------
+
+    def start(self) -> VirtualRobot:
+        self._last_advance_s = time.monotonic()
+        self._thread.start()
+        return self
+
+    def serve_forever(self) -> None:
+        """Answer requests in this thread until :meth:`close` (or Ctrl-C)."""
+        self._last_advance_s = time.monotonic()
+        self._serve()
+
+    def close(self) -> None:
+        self._stopping.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        self._hang_up()
+
+    def __enter__(self) -> VirtualRobot:
+        return self.start()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    # --- serving -----------------------------------------------------------------------------
+
+    def _serve(self) -> None:
+        buffer = bytearray()
+        while self.connected and not self._stopping.is_set():
+            readable, _, _ = select.select([self._master], [], [], POLL_INTERVAL_S)
+            if not readable:
+                continue
+            try:
+                buffer += os.read(self._master, 1024)
+            except BlockingIOError:
+                continue
+            except OSError:
+                break
+            while self.connected and (end := _line_end(buffer)) >= 0:
+                line, buffer = bytes(buffer[:end]), buffer[end + 1 :]
+                if line:  # an empty line is the LF of a CR LF ending
+                    self._handle(line)
+
+    def _handle(self, line: bytes) -> None:
+        self._sleep(self.byte_time_s * (len(line) + 1))  # the request's time on the line
+        with self._changed:
+            self.requests.append(line)
+            faults = replace(self.faults)  # this request's faults; counts are used up
+            self.faults.drop_replies = max(0, faults.drop_replies - 1)
+            self.faults.garble_replies = max(0, faults.garble_replies - 1)
+            self.faults.hang_up = False
+            if not faults.hang_up:
+                self._advance_world()
+                reply = self._reply_to(line)
+            self._changed.notify_all()
+        if faults.hang_up:
+            self._hang_up()
+            return
+        banner, self._pending_banner = self._pending_banner, None
+        self._sleep(faults.reply_delay_s)
+        if faults.drop_replies:
+            return
+        if faults.garble_replies:
+            reply = garble(reply)
+        self._send((banner or b"") + reply)
+
+    def _advance_world(self) -> None:
+        """Bring the world to now, in steps no longer than a control stage."""
+        now = time.monotonic()
+        elapsed_s, self._last_advance_s = now - self._last_advance_s, now
+        while elapsed_s > 1e-9:
+            dt_s = min(elapsed_s, STAGE_DURATION_S)
+            self.world.advance(dt_s)
+            elapsed_s -= dt_s
+
+    def _reply_to(self, line: bytes) -> bytes:
+        try:
+            letter, args = parse_request(line)
+        except MalformedRequest as exc:
+            return exc.reply
+        world = self.world
+        if letter == "B":
+            return format_reply("B", VERSIONS)
+        if letter == "D":
+            world.set_wheel_speeds(*args)
+            self.last_speed_command = args
+        elif letter == "G":
+            world.set_position_counters(*args)
+        elif letter == "L":
+            led, action = args
+            self.leds[led] = 1 - self.leds[led] if action == 2 else action
+        elif letter in "EHNO":
+            values = {
+                "E": lambda: world.wheel_speeds,
+                "H": lambda: world.position_counters,
+                "N": world.read_proximity,
+                "O": world.read_ambient,
+            }[letter]()
+            return format_reply(letter, tuple(int(v) for v in values))
+        return format_reply(letter)
+
+    def _send(self, data: bytes) -> None:
+        self._sleep(self.byte_time_s * len(data))
+        try:
+            os.write(self._master, data)
+        except BlockingIOError:
+            pass  # the client is not reading: the bytes are lost, as on a real line
+        except OSError:
+            self._hang_up()
+
+    def _sleep(self, duration_s: float) -> None:
+        if duration_s > 0:
+            self._stopping.wait(duration_s)
+
+    def _hang_up(self) -> None:
+        """Close both ends of the pty: the client's next read or write fails."""
+        if self.connected:
+            self.connected = False
+            os.close(self._master)
+            os.close(self._slave)
+
+
+def _line_end(buffer: bytearray) -> int:
+    """Index of the first CR or LF in ``buffer``, or -1."""
+    ends = [i for i in (buffer.find(b"\r"), buffer.find(b"\n")) if i >= 0]
+    return min(ends) if ends else -1
+
+
+# --- the command line -------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("env_id", metavar="ENV_ID", help="the simulated env whose world to use")
+    parser.add_argument(
+        "--baud", type=int, default=9600, help="line rate to emulate (default 9600)"
+    )
+    parser.add_argument(
+        "--instant", action="store_true", help="reply at once instead of at the baud's byte rate"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the world's layout")
+    parser.add_argument("--banner", action="store_true", help="print a banner before replying")
+    parser.add_argument(
+        "--stub-world",
+        action="store_true",
+        help="a bare robot in an empty square (constant IR) instead of ENV_ID's world",
+    )
+
+
+def make_world(env_id: str, seed: int):
+    """The world of the simulated env ``env_id`` after ``reset(seed=seed)``, and the env."""
+    import gymnasium as gym
+
+    import psl_gym  # noqa: F401  (registers the ids)
+    from psl_gym.cli import CommandError
+
+    try:
+        env = gym.make(env_id)
+    except gym.error.Error as exc:
+        raise CommandError(f"cannot make {env_id!r}: {exc}") from exc
+    env.reset(seed=seed)
+    world = getattr(env.unwrapped, "world", None)
+    if world is None:
+        env.close()
+        raise CommandError(f"{env_id!r} has no simulated world to back a virtual robot")
+    return world, env
+
+
+def run(args: argparse.Namespace) -> int:
+    from psl_gym.cli import CommandError
+
+    if args.baud <= 0:
+        raise CommandError(f"--baud must be positive, got {args.baud}")
+    world, env = (StubWorld(), None) if args.stub_world else make_world(args.env_id, args.seed)
+    robot = VirtualRobot(
+        world,
+        baud=None if args.instant else args.baud,
+        banner=DEFAULT_BANNER if args.banner else None,
+    )
+    print(robot.port, flush=True)
+    rate = "instant" if args.instant else f"{args.baud} baud 8N2"
+    print(f"virtual Khepera II on {robot.port} ({rate}); Ctrl-C to stop", file=sys.stderr)
+    try:
+        robot.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        robot.close()
+        if env is not None:
+            env.close()
+    return 0

@@ -1,0 +1,317 @@
+"""``KheperaSerial-v0`` against the virtual robot through a real pseudo-terminal."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import psl_gym  # noqa: F401  (registers the ids)
+from psl_gym.envs import spaces
+from psl_gym.envs.hardware import ProtocolError, RobotDisconnected, RobotTimeout
+from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
+from psl_gym.envs.hardware.virtual_robot import StubWorld, VirtualRobot
+
+pytestmark = pytest.mark.timeout(30)
+
+STAGE_S = 0.02  # a fast stage keeps the tests short; the pacing logic is the same
+TIMEOUT_S = 0.1
+PROXIMITY = (100, 200, 300, 400, 500, 600, 700, 800)
+
+
+@pytest.fixture
+def robot():
+    with VirtualRobot(StubWorld(proximity=PROXIMITY)) as robot:
+        yield robot
+
+
+@pytest.fixture
+def env(robot):
+    env = KheperaSerialEnv(port=robot.port, stage_duration_s=STAGE_S, timeout_s=TIMEOUT_S)
+    yield env
+    env.close()
+
+
+def _stopped(robot):
+    return robot.last_speed_command == (0, 0)
+
+
+def _sim_env_or_skip(env_id="KheperaLoad-v0"):
+    if env_id not in gym.registry:
+        pytest.skip(f"{env_id} is not registered yet (the simulated envs)")
+    return gym.make(env_id)
+
+
+def test_spaces_are_the_simulated_envs(env):
+    assert env.observation_space == spaces.observation_space()
+    assert env.action_space == spaces.action_space()
+    sim = _sim_env_or_skip()
+    assert env.observation_space == sim.observation_space
+    assert env.action_space == sim.action_space
+    sim.close()
+
+
+def test_reset_step_close(robot, env):
+    observation, info = env.reset(seed=3)
+    assert observation.dtype == np.float32 and tuple(observation) == PROXIMITY
+    assert env.observation_space.contains(observation)
+    assert robot.last_speed_command == (0, 0)
+    for action, command in [([1.0, -0.5], (20, -10)), ([2.0, 0.25], (20, 5))]:
+        observation, reward, terminated, truncated, info = env.step(np.array(action))
+        assert (reward, terminated, truncated) == (0.0, False, False)
+        assert info["command"] == command == robot.last_speed_command
+        assert tuple(observation) == PROXIMITY
+    env.close()
+    assert robot.requests[-1] == b"D,0,0"
+    env.close()  # twice is fine
+
+
+def test_info_has_the_simulated_envs_keys_from_reset_on(env):
+    _, reset_info = env.reset(seed=0)
+    *_, step_info = env.step(env.action_space.sample())
+    assert set(reset_info) == set(step_info)
+    sim_keys = {"is_success", "phase", "pose", "carrying", "collision", "command", "reward_terms"}
+    assert sim_keys <= set(step_info)
+    assert {"stage_overrun_s", "serial_s"} <= set(step_info)
+    assert np.isnan(step_info["pose"]).all()  # no odometry asked for
+    sim = _sim_env_or_skip()
+    _, sim_info = sim.reset(seed=0)
+    sim.close()
+    assert set(step_info) - set(sim_info) == {"stage_overrun_s", "serial_s"}
+    for key, value in sim_info.items():  # the same types: Minari and vector envs stack them
+        assert type(step_info[key]) is type(value), key
+
+
+def test_registered_with_gym_make(robot):
+    spec = gym.spec("KheperaSerial-v0")
+    assert spec.nondeterministic and spec.max_episode_steps == 3000
+    env = gym.make("KheperaSerial-v0", port=robot.port, stage_duration_s=STAGE_S)
+    env.reset(seed=0)
+    env.step(np.array([0.5, 0.5], dtype=np.float32))
+    env.close()
+    assert robot.requests[-1] == b"D,0,0"
+
+
+def test_bad_arguments_are_clear_errors(robot):
+    with pytest.raises(TypeError, match="port="):
+        KheperaSerialEnv()
+    with pytest.raises(ValueError, match="render_mode"):
+        KheperaSerialEnv(port=robot.port, render_mode="human")
+    with pytest.raises(ValueError, match="max_speed"):
+        KheperaSerialEnv(port=robot.port, max_speed=500)
+
+
+def test_a_bad_action_raises_and_stops_the_motors(robot, env):
+    env.reset(seed=0)
+    env.step(np.array([1.0, 1.0]))
+    with pytest.raises(ValueError, match="nan"):
+        env.step(np.array([math.nan, 0.0]))
+    assert robot.last_speed_command == (0, 0)
+    with pytest.raises(ValueError, match="options"):
+        env.reset(options={"start": 1})
+
+
+def test_the_stage_is_paced_in_real_time(env):
+    env.reset(seed=0)
+    stage_s = 0.05
+    env.clock.stage_s = stage_s
+    started = time.monotonic()
+    for _ in range(6):
+        *_, info = env.step(np.zeros(2))
+    assert time.monotonic() - started >= 5 * stage_s  # the first stage starts at once
+    assert info["serial_s"] > 0 and info["stage_overrun_s"] >= 0
+
+
+def test_overruns_are_reported(env):
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    time.sleep(3 * STAGE_S)  # an agent that thinks too long
+    *_, info = env.step(np.zeros(2))
+    assert info["stage_overrun_s"] >= 2 * STAGE_S
+
+
+def test_the_task_predicate_ends_the_episode(robot):
+    env = KheperaSerialEnv(
+        port=robot.port,
+        stage_duration_s=STAGE_S,
+        task=lambda observation, info: info["command"] == (0, 0) and observation[7] > 700,
+    )
+    env.reset(seed=0)
+    assert env.step(np.array([0.5, 0.5]))[1:3] == (0.0, False)
+    _, reward, terminated, _, info = env.step(np.zeros(2))
+    assert (reward, terminated, info["is_success"]) == (1.0, True, True)
+    env.close()
+
+
+def test_odometry_follows_the_robot(robot):
+    env = KheperaSerialEnv(port=robot.port, stage_duration_s=STAGE_S, odometry=True)
+    _, info = env.reset(seed=0)
+    assert tuple(info["pose"]) == (0.0, 0.0, 0.0)
+    robot.world.robot_pose = (0.0, 0.0, 0.0)
+    for _ in range(5):
+        env.step(np.array([1.0, 0.5]))
+    *_, info = env.step(np.zeros(2))
+    env.close()
+    x_mm, y_mm, heading = robot.world.robot_pose
+    # The counters are whole pulses (0.08 mm): odometry agrees to well under a millimetre.
+    np.testing.assert_allclose(info["pose"][:2], (x_mm, y_mm), atol=0.5)
+    assert info["pose"][2] == pytest.approx(heading, abs=0.02)
+    assert x_mm > 5 and heading < 0  # it did drive, the left wheel faster: turning right
+
+
+@pytest.mark.parametrize(
+    ("fault", "error"),
+    [
+        ({"drop_replies": 10}, RobotTimeout),
+        ({"reply_delay_s": 5 * TIMEOUT_S}, RobotTimeout),
+        ({"garble_replies": 1}, ProtocolError),
+        ({"hang_up": True}, RobotDisconnected),
+    ],
+    ids=["dropped", "delayed", "garbled", "disconnected"],
+)
+def test_each_fault_raises_its_error_in_time_with_the_motors_stopped(robot, env, fault, error):
+    env.reset(seed=0)
+    env.step(np.array([1.0, 1.0]))
+    robot.inject(**fault)
+    started = time.monotonic()
+    with pytest.raises(error):
+        env.step(np.array([1.0, 1.0]))
+    # D's attempts, then the stop's attempts: each at most (1 + retries) * timeout.
+    assert time.monotonic() - started <= 2 * env.driver.command_budget_s + STAGE_S + 0.5
+    if fault.get("hang_up"):
+        assert not robot.connected  # the port is gone
+    else:
+        assert robot.wait_for(_stopped, timeout_s=5.0)
+    env.close()
+
+
+def test_ctrl_c_during_a_step_stops_the_motors(robot, env):
+    env.reset(seed=0)
+    env.step(np.array([1.0, 1.0]))
+    env.clock.stage_s = 2.0  # a long stage: the interrupt lands while the env waits
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            env.step(np.array([1.0, 1.0]))
+    finally:
+        timer.cancel()
+    assert robot.last_speed_command == (0, 0)
+
+
+CTRL_C_SCRIPT = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
+    from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
+
+    env = KheperaSerialEnv(port=sys.argv[1], stage_duration_s=0.02)
+    env.reset(seed=0)
+    print("driving", flush=True)
+    while True:
+        env.step(np.array([0.5, 0.5]))  # never closed: the interpreter's exit must stop it
+    """
+)
+
+
+def test_ctrl_c_in_a_program_that_never_closes_stops_the_motors(robot):
+    process = subprocess.Popen(
+        [sys.executable, "-c", CTRL_C_SCRIPT, robot.port],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout.readline().strip() == "driving"
+        assert robot.wait_for(lambda r: r.last_speed_command == (10, 10), timeout_s=5.0)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=10) != 0
+    finally:
+        process.kill()
+    assert robot.wait_for(_stopped, timeout_s=2.0)
+    assert robot.requests[-1] == b"D,0,0"
+
+
+def test_a_program_that_exits_without_closing_stops_the_motors(robot):
+    script = (
+        "import sys, numpy as np\n"
+        "from psl_gym.envs.hardware.serial_env import KheperaSerialEnv\n"
+        "env = KheperaSerialEnv(port=sys.argv[1], stage_duration_s=0.02)\n"
+        "env.reset(seed=0)\n"
+        "env.step(np.array([0.5, 0.5]))\n"
+    )
+    subprocess.run([sys.executable, "-c", script, robot.port], check=True, timeout=20)
+    assert robot.requests[-2:] == [b"N", b"D,0,0"]
+
+
+def _demonstration(sim, steps=40):
+    """A short scripted rollout in simulation: forward until something is close ahead, stop."""
+    observation, _ = sim.reset(seed=0)
+    observations, actions = [observation], []
+    for _ in range(steps):
+        ahead = max(observation[2], observation[3])
+        action = np.array([0.5, 0.5] if ahead < 300 else [0.0, 0.0], dtype=np.float32)
+        observation, *_ = sim.step(action)
+        observations.append(observation)
+        actions.append(action)
+    return np.array(observations), np.array(actions)
+
+
+def test_a_psl_agent_trained_in_simulation_drives_the_virtual_robot():
+    from psl_gym.agents import PSLAgent
+    from psl_gym.envs.hardware.virtual_robot import make_world
+
+    sim = _sim_env_or_skip("KheperaLoad-v0")
+    agent = PSLAgent()
+    observations, actions = _demonstration(sim)
+    sim.close()
+    agent.fit([agent.encoder.episode_events(observations, actions, max_speed=20)])
+    world, backing_env = make_world("KheperaLoad-v0", seed=0)
+    start_pose = world.robot_pose
+    with VirtualRobot(world) as robot:
+        env = gym.make("KheperaSerial-v0", port=robot.port, max_episode_steps=15)
+        observation, _ = env.reset(seed=0)
+        state, commands, done = None, [], False
+        while not done:
+            action, state = agent.predict(
+                observation, state, episode_start=np.array([not commands])
+            )
+            observation, _, terminated, truncated, info = env.step(action)
+            commands.append(info["command"])
+            done = terminated or truncated
+        env.close()
+        assert robot.requests[-1] == b"D,0,0"
+    backing_env.close()
+    assert len(commands) == 15
+    assert commands[0] == (10, 10)  # the demonstrated start: forward at half speed
+    assert world.robot_pose[:2] != start_pose[:2]  # the simulated robot moved
+
+
+def test_rgb_array_shows_the_readings_as_bars(robot):
+    env = KheperaSerialEnv(port=robot.port, render_mode="rgb_array", stage_duration_s=STAGE_S)
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    column_heights = (frame != 255).any(axis=2).sum(axis=0)
+    bar_heights = column_heights.reshape(8, -1).max(axis=1)
+    assert list(bar_heights) == sorted(bar_heights) and bar_heights[0] < bar_heights[-1]
+    assert bar_heights[-1] == pytest.approx(frame.shape[0] * PROXIMITY[-1] / 1023, abs=1)
+
+
+def test_gymnasium_check_env_passes_without_warnings(robot):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("KheperaSerial-v0", port=robot.port, stage_duration_s=STAGE_S)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)  # nondeterministic: no replay check
+    env.close()
