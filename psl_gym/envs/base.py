@@ -30,6 +30,7 @@ REWARD_TERMS = ("progress", "approach", "success", "failure", "collision", "time
 KNOCKED_AWAY_MM = 80.0  # a cylinder moved this far before loading can no longer be loaded
 PUSH_MIN_MM = 70.0  # "pushes the cylinder straight forward for about 10 centimetres"
 BACK_AWAY_GAP_MM = 50.0  # robot edge to cylinder edge once backed away
+WAYPOINT_RADIUS_MM = 70.0  # a corner's centre is never farther from a robot driving through it
 
 
 class TaskStatus(NamedTuple):
@@ -38,6 +39,7 @@ class TaskStatus(NamedTuple):
     phase: str
     success: bool = False
     failed: bool = False
+    progress: int = 0  # sub-goals (way points) reached during this step, within the phase
 
 
 class KheperaEnv(gym.Env):
@@ -104,6 +106,7 @@ class KheperaEnv(gym.Env):
         self.world = World(self.layout, self.np_random, self.ir_noise, self.wheel_noise)
         self.phase = self.PHASES[0]
         self._best_phase = 0
+        self.next_waypoint = 0  # index into the task's way points (Tasks 2 and 4)
         self._goal = self._goal_point()
         self._goal_distance = self._distance_to(self._goal)
         self._task_reset()
@@ -131,11 +134,13 @@ class KheperaEnv(gym.Env):
 
     def _reward_terms(self, status: TaskStatus) -> dict[str, float]:
         terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        progress = status.progress
         if status.phase in self.PHASES:
             index = self.PHASES.index(status.phase)
             if index > self._best_phase:
-                terms["progress"] = PROGRESS_REWARD * (index - self._best_phase)
+                progress += index - self._best_phase
                 self._best_phase = index
+        terms["progress"] = PROGRESS_REWARD * progress
         goal = self._goal_point()
         distance = self._distance_to(goal)
         if goal is not None and goal == self._goal:
@@ -183,6 +188,31 @@ class KheperaEnv(gym.Env):
     def _heading_error(self, heading: float) -> float:
         """|robot heading - heading| in rad, 0..pi."""
         return abs(angle_difference(self.world.robot_pose[2], heading))
+
+    def _hands_acting(self, job: str) -> bool:
+        """Whether the teacher's hands are loading or unloading (``job``) right now."""
+        hands = self.world.hands
+        return hands.job == job and hands.state in ("reaching", "placing")
+
+    def _reach_waypoints(self, waypoints: tuple[tuple[float, float], ...]) -> int:
+        """Advance ``next_waypoint`` past the way point the robot is at; the number passed."""
+        if self.next_waypoint < len(waypoints) and (
+            self._distance_to(waypoints[self.next_waypoint]) <= WAYPOINT_RADIUS_MM
+        ):
+            self.next_waypoint += 1
+            return 1
+        return 0
+
+    def _unloading_phase(self, before: str) -> str:
+        """The unloading phases Tasks 3 and 4 share: ``before`` (still carrying, the hands not at
+        work), "unloading", "push", "back_away"; "" once the robot has backed away."""
+        if self.world.hands.unloads == 0:
+            return "unloading" if self._hands_acting("unload") else before
+        if self.phase in ("unloading", "push") and self._pushed_mm() < PUSH_MIN_MM:
+            return "push"
+        if self.phase in ("unloading", "push", "back_away") and not self._backed_away():
+            return "back_away"
+        return ""
 
     def _cylinder_knocked_away(self) -> bool:
         """Before loading: the robot pushed the cylinder far from where it stood."""

@@ -91,8 +91,7 @@ class KheperaLoadEnv(KheperaEnv):
         if self.phase in ("approach", "loading") and not world.carrying:
             if self._cylinder_knocked_away():
                 return TaskStatus("failed", failed=True)
-            hand_acting = world.hands.job == "load" and world.hands.state in ("reaching", "placing")
-            return TaskStatus("loading" if hand_acting else "approach")
+            return TaskStatus("loading" if self._hands_acting("load") else "approach")
         way_back = layout.load_heading + math.pi
         turned = self._heading_error(way_back) <= TURNED_RAD
         if self.phase in ("approach", "loading", "turn") and not turned:
