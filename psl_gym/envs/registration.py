@@ -12,6 +12,13 @@ ENV_SPECS: list[tuple[str, str, int | None, dict]] = [
     ("KheperaCorridor-v0", "psl_gym.envs.corridor:KheperaCorridorEnv", 1200, {}),  # Task 2, 2 min
     ("KheperaUnload-v0", "psl_gym.envs.unload:KheperaUnloadEnv", 600, {}),  # Task 3, 60 s
     ("KheperaDelivery-v0", "psl_gym.envs.delivery:KheperaDeliveryEnv", 1800, {}),  # Task 4, 3 min
+    # The real robot: a generous 5 min limit so evaluate/teleop episodes end (override freely).
+    (
+        "KheperaSerial-v0",
+        "psl_gym.envs.hardware.serial_env:KheperaSerialEnv",
+        3000,
+        {"nondeterministic": True},
+    ),
 ]
 
 
