@@ -111,15 +111,26 @@ def bytes_per_unit(make: Callable[[], object], sequences: list[list], passes: in
     return held / max(len(learner), 1)
 
 
-def predict_microseconds(learner, stream: list[Hashable], samples: int, seed: int = 1) -> float:
+def predict_microseconds(
+    learner, stream: list[Hashable], samples: int, seed: int = 1, repeats: int = 5
+) -> float:
+    """Mean time of one ``predict`` at random points of the stream, best of ``repeats``
+    (the garbage collector off while timing, as ``timeit`` does)."""
     rng = random.Random(seed)
     tail = 400  # longer than any body: predict reads only the tail it needs
     ends = [rng.randrange(1, len(stream)) for _ in range(samples)]
     histories = [stream[max(0, end - tail) : end] for end in ends]
-    start = time.perf_counter()
-    for history in histories:
-        learner.predict(history)
-    return (time.perf_counter() - start) / samples * 1e6
+    best = float("inf")
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            start = time.perf_counter()
+            for history in histories:
+                learner.predict(history)
+            best = min(best, time.perf_counter() - start)
+    finally:
+        gc.enable()
+    return best / samples * 1e6
 
 
 LEARNERS: dict[str, Callable[[], object]] = {
@@ -179,15 +190,34 @@ def main() -> int:
         "trie_events_per_s": round(trie["events_per_s"]),
         "size": trie["size"],
         "speedup": round(trie["events_per_s"] / brute["events_per_s"], 1),
-        "brute_force_predict_us": round(predict_microseconds(brute["learner"], prefix, 200), 1),
+        "brute_force_predict_us": round(
+            predict_microseconds(brute["learner"], prefix, 200, repeats=1), 1
+        ),
         "trie_predict_us": round(predict_microseconds(trie["learner"], prefix, 200), 2),
     }
+    # and predict at full size: the brute force holding the trie's whole library of (b)
+    full = next(row for row in report["rows"] if row["learner"] == "PSL" and "(b)" in row["stream"])
+    psl = timed_learn(PSL, streams[full["stream"]][0], 3, repeats=1)["learner"]
+    oracle = BruteForcePSL()
+    oracle.library = [[h.body, h.head, h.hits, h.misses, h.updated] for h in psl.hypotheses()]
+    robot = streams[full["stream"]][0][0]
+    assert all(oracle.predict(robot[:e]) == psl.predict(robot[:e]) for e in range(1, 200, 7))
+    baseline["full_size"] = len(psl)
+    baseline["brute_force_predict_us_full_size"] = round(
+        predict_microseconds(oracle, robot, 50, repeats=1), 1
+    )
+    baseline["trie_predict_us_full_size"] = full["predict_us"]
     report["baseline"] = baseline
     print(
         f"baseline, first {args.prefix} events of (b), {trie['size']} hypotheses: brute force "
         f"{baseline['brute_force_events_per_s']} events/s, trie {baseline['trie_events_per_s']} "
         f"events/s ({baseline['speedup']}x); predict {baseline['brute_force_predict_us']} µs vs "
         f"{baseline['trie_predict_us']} µs"
+    )
+    print(
+        f"predict with the full library of (b), {baseline['full_size']} hypotheses: brute force "
+        f"{baseline['brute_force_predict_us_full_size']} µs, trie "
+        f"{baseline['trie_predict_us_full_size']} µs"
     )
     for row in report["rows"]:
         if row["learner"] == "PSL":

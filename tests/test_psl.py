@@ -199,3 +199,16 @@ def test_a_big_library_keeps_the_same_answers_as_brute_force():
     assert psl.learn(stream).correct == oracle.learn(stream).correct
     assert len(psl) == len(oracle) > 300
     assert records(psl) == records(oracle)
+
+
+def test_learners_do_not_import_gymnasium():
+    import ast
+    from pathlib import Path
+
+    import psl_gym.learners
+
+    for path in Path(psl_gym.learners.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                names = [alias.name for alias in node.names] + [getattr(node, "module", "") or ""]
+                assert not any(name.split(".")[0] == "gymnasium" for name in names), path

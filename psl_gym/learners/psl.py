@@ -362,7 +362,6 @@ class PSL:
         ``hypotheses``: rows ``[node, head, hits, misses, updated]``.
         """
         table = codec.EventTable()
-        numbers: dict[int, int] = {id(self._root): 0}
         nodes: list[list[int]] = []
         rows: list[list[int]] = []
         stack = [(self._root, 0)]
@@ -374,7 +373,6 @@ class PSL:
                 )
             for event, child in (node.children or {}).items():
                 nodes.append([number, table(event)])
-                numbers[id(child)] = len(nodes)
                 stack.append((child, len(nodes)))
         return {
             "learner": "PSL",
