@@ -89,14 +89,14 @@ def _prepare(env_id: str, policy: Any, env_kwargs: dict[str, Any]) -> tuple[Any,
     if isinstance(policy, str) and policy != TEACHER:
         policy = make_policy(policy, env=None)  # an agent file: its max_speed decides the env's
     kwargs = dict(env_kwargs)
-    agent_speed = None if isinstance(policy, str) else getattr(policy, "max_speed", None)
+    is_policy = hasattr(policy, "predict") and not isinstance(policy, str | type)
+    agent_speed = getattr(policy, "max_speed", None) if is_policy else None
     if agent_speed is not None and kwargs.setdefault("max_speed", agent_speed) != agent_speed:
         raise InputError(
             f"the agent was trained at max_speed={agent_speed}, not {kwargs['max_speed']}"
         )
     env = make_env(env_id, **kwargs)
-    if isinstance(policy, str):
-        policy = make_policy(policy, env)
+    policy = make_policy(policy, env)
     for kind in ("observation_space", "action_space"):
         mine, theirs = getattr(policy, kind, None), getattr(env, kind)
         if mine is not None and mine != theirs:
@@ -117,7 +117,8 @@ def evaluate_policy_on_env(
 ) -> dict[str, Any]:
     """Play ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) and summarise them.
 
-    ``policy``: ``"teacher"``, an agent file, or an object with SB3's ``predict``. The result
+    ``policy``: anything ``recording.make_policy`` takes (``"teacher"``, an agent file, a
+    factory ``policy(env)``, an object with SB3's ``predict``). The result
     holds ``env_id``, ``episodes``, ``success_rate``, ``stuck_episodes``, ``no_match_events``,
     ``collisions``, ``mean_steps``, ``phases_reached`` (phase -> episodes that reached it) and
     ``per_episode`` (each with its ``poses``, for trajectory plots).
@@ -128,8 +129,9 @@ def evaluate_policy_on_env(
 
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
-    label = policy if isinstance(policy, str) else type(policy).__name__
-    env, policy = _prepare(env_id, policy, env_kwargs or {})
+    env, agent = _prepare(env_id, policy, env_kwargs or {})
+    label = policy if isinstance(policy, str) else type(agent).__name__
+    policy = agent
     results = []
     try:
         for index in tqdm(range(episodes), desc=env_id, unit="episode", disable=not progress):

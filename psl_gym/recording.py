@@ -44,8 +44,12 @@ def make_env(env_id: str, **env_kwargs: Any) -> Any:
         raise InputError(f"{env_id} does not take env kwargs {env_kwargs!r}: {exc}") from None
 
 
-def make_policy(agent: str, env: Any) -> Any:
-    """The policy named on a command line: ``teacher`` (scripted) or an agent file."""
+def make_policy(agent: Any, env: Any) -> Any:
+    """The policy that ``agent`` names: ``"teacher"`` (the scripted teacher of ``env``), an agent
+    file, a factory called as ``agent(env)`` (e.g. a teacher class), or a policy object (anything
+    with SB3's ``predict``), returned as it is."""
+    if not isinstance(agent, str):
+        return agent(env) if isinstance(agent, type) or not hasattr(agent, "predict") else agent
     if agent == TEACHER:
         try:
             from psl_gym.agents.teachers import make_teacher
@@ -265,9 +269,8 @@ def record_dataset(
 ) -> Any:
     """Record ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) as a Minari dataset.
 
-    ``agent``: ``"teacher"``, an agent file, or any object with SB3's ``predict``. Returns the
-    ``MinariDataset``. On Ctrl-C the completed episodes stay saved and ``KeyboardInterrupt``
-    propagates.
+    ``agent``: anything :func:`make_policy` takes. Returns the ``MinariDataset``. On Ctrl-C
+    the completed episodes stay saved and ``KeyboardInterrupt`` propagates.
     """
     from tqdm import tqdm
 
@@ -276,11 +279,10 @@ def record_dataset(
     check_dataset_id(dataset_id)
     env = make_env(env_id, **(env_kwargs or {}))
     try:
-        if isinstance(agent, str):
-            policy = make_policy(agent, env)
-            name = "scripted-teacher" if agent == TEACHER else f"agent:{agent}"
-        else:
-            policy, name = agent, type(agent).__name__
+        policy = make_policy(agent, env)
+        name = "scripted-teacher" if agent == TEACHER else f"agent:{agent}"
+        if not isinstance(agent, str):
+            name = type(policy).__name__
         writer = DatasetWriter(dataset_id, env, overwrite=overwrite, algorithm_name=name)
         for index in tqdm(range(episodes), desc=dataset_id, unit="episode", disable=not progress):
             writer.add(run_episode(env, policy, seed=seed + index))

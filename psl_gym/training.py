@@ -48,6 +48,7 @@ def train_psl(
     max_passes: int = 50,
     max_length: int | None = None,
     criterion: str = "events",
+    fallback: str = "repeat",
 ) -> Any:
     """Train, save to ``out`` and return a :class:`~psl_gym.agents.PSLAgent`.
 
@@ -55,16 +56,19 @@ def train_psl(
     (Task 4 learns from the sub-tasks' demonstrations too).
     """
     from psl_gym.agents import EventEncoder, PSLAgent
+    from psl_gym.learners import PSL
     from psl_gym.recording import InputError, check_dataset_spaces, load_dataset, make_env
 
-    if not 0 < target_accuracy <= 1 or max_passes < 1 or criterion not in ("events", "actions"):
-        raise InputError(
-            f"need 0 < target accuracy <= 1, at least one pass and criterion events or "
-            f"actions, got {target_accuracy}, {max_passes} and {criterion!r}"
-        )
+    if not 0 < target_accuracy <= 1:
+        raise InputError(f"the target accuracy must be in (0, 1], got {target_accuracy}")
     try:
         encoder = EventEncoder(medium_threshold, close_threshold)
-    except ValueError as exc:
+        # a dry run on no data checks every option before the datasets are read
+        learner = PSL(max_length=max_length)
+        PSLAgent(learner, encoder=encoder, fallback=fallback).fit(
+            [], max_passes=max_passes, criterion=criterion
+        )
+    except ValueError as exc:  # bad thresholds, max length, fallback, criterion or pass limit
         raise InputError(str(exc)) from None
     if env_id is not None:
         env = make_env(env_id)
@@ -80,6 +84,7 @@ def train_psl(
         max_passes=max_passes,
         max_length=max_length,
         criterion=criterion,
+        fallback=fallback,
     )
     agent.save(out)
     return agent
@@ -102,6 +107,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=["events", "actions"],
         default="events",
         help="what --target-accuracy counts: all events (the paper) or action events only",
+    )
+    psl.add_argument(
+        "--fallback",
+        choices=["repeat", "stop", "nearest"],
+        default="repeat",
+        help="what the agent does where no hypothesis matches (see psl_gym.agents.psl_agent)",
     )
     psl.add_argument(
         "--medium-threshold", type=float, default=DEFAULT_MEDIUM_THRESHOLD, metavar="READING"
@@ -158,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
             max_passes=args.max_passes,
             max_length=args.max_length,
             criterion=args.criterion,
+            fallback=args.fallback,
         )
     stats = agent.statistics()
     if args.json:

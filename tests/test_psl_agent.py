@@ -194,3 +194,28 @@ def test_the_actions_criterion_ignores_observations_psl_cannot_predict():
     assert len(passes) == 2 and by_actions.statistics()["final_action_accuracy"] == 1.0
     with pytest.raises(ValueError, match="criterion"):
         PSLAgent().fit(sequences, criterion="observations")
+
+
+def test_the_stop_fallback_stops():
+    agent = trained_agent(fallback="stop")
+    _, memory = agent.act(EnvMemory(), FAR)
+    action, memory = agent.act(memory, [0, 0, 0, 0, 1023, 1023, 0, 0])
+    assert action == (0, 0) and memory.no_match == 1
+
+
+def test_the_nearest_fallback_acts_on_the_closest_known_observation():
+    agent = trained_agent(fallback="nearest")
+    almost_near = [300.0] * 7 + [20.0]  # (1, 1, 1, 1, 1, 1, 1, 0): one level from NEAR
+    _, memory = agent.act(EnvMemory(), FAR)
+    action, memory = agent.act(memory, almost_near)
+    assert action == (10, 10) and memory.no_match == 1  # what the demonstration did at NEAR
+    assert memory.history[-2] == Y_NEAR  # the history holds the stand-in, so matching goes on
+    action, memory = agent.act(memory, WALL)
+    assert action == (0, 0) and memory.no_match == 1
+
+
+def test_an_unknown_fallback_is_refused_and_the_fallback_is_saved(tmp_path):
+    with pytest.raises(ValueError, match="fallback"):
+        PSLAgent(fallback="guess")
+    trained_agent(fallback="nearest").save(tmp_path / "a.json")
+    assert PSLAgent.load(tmp_path / "a.json").fallback == "nearest"

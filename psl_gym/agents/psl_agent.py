@@ -6,9 +6,15 @@ history is the stage sequence ``(y_0, u_1, y_1, ...)`` of :mod:`psl_gym.agents.e
 
 Fallback: when PSL predicts nothing (no hypothesis matches: an observation never seen in the
 demonstrations, the paper's "situations where it had no training data") or predicts a
-non-action event, the agent repeats its last action (stop, ``(0, 0)``, at an episode's first
-stage) and counts a *no-match*. Repeating keeps the robot moving into known situations, where
-stopping would freeze it in front of the unknown observation for good.
+non-action event, the agent counts a *no-match* and, by ``fallback``:
+
+- ``"repeat"`` (default): repeats its last action (stop, ``(0, 0)``, at an episode's first
+  stage). This keeps the robot moving into known situations, where stopping would freeze it in
+  front of the unknown observation for good.
+- ``"stop"``: sends ``(0, 0)``, waiting for help as the paper's robot sometimes needed.
+- ``"nearest"``: puts the known observation nearest to the unseen one (fewest level steps over
+  the 8 sensors; ties: the smallest event) in its place in the history and predicts again,
+  repeating the last action only if that fails too. This is a design bias beyond the paper's.
 
 It follows Stable-Baselines3's ``predict`` so ``evaluate_policy`` works unchanged: batched
 observations ``(n, 8)`` carry one :class:`EnvMemory` per env in ``state``; ``episode_start``
@@ -41,6 +47,7 @@ AGENT_FILE_FORMAT = "psl-agent"
 AGENT_FILE_VERSION = 1
 STOP: ActionEvent = (0, 0)
 CRITERIA = ("events", "actions")  # what the training criterion counts
+FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
 
 
 @dataclass(frozen=True)
@@ -65,7 +72,11 @@ class PSLAgent:
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
         training: dict[str, Any] | None = None,
+        fallback: str = "repeat",
     ) -> None:
+        if fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {FALLBACKS}, got {fallback!r}")
+        self.fallback = fallback
         self.library = library if library is not None else PSL()
         self.encoder = encoder or EventEncoder()
         self.max_speed = check_max_speed(max_speed)
@@ -88,6 +99,7 @@ class PSLAgent:
         max_passes: int = 50,
         max_length: int | None = None,
         criterion: str = "events",
+        fallback: str = "repeat",
     ) -> PSLAgent:
         """Train on every episode of the Minari datasets ``dataset_ids`` (each its own sequence)."""
         from psl_gym.recording import load_demonstrations
@@ -100,6 +112,7 @@ class PSLAgent:
             env_ids=demos.env_ids,
             observation_space=demos.observation_space,
             action_space=demos.action_space,
+            fallback=fallback,
         )
         sequences = demonstration_events(demos, agent.encoder)
         agent.fit(
@@ -172,6 +185,23 @@ class PSLAgent:
     def _refresh_history_cap(self) -> None:
         # PSL only reads the last (longest body) events of a history.
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
+        self._known_observations: np.ndarray | None = None  # for "nearest", built when needed
+        self._known_set: set[Event] = set()
+
+    def _nearest_known_observation(self, event: Event) -> Event | None:
+        """The observation event ending some hypothesis body that is nearest to ``event``."""
+        if self._known_observations is None:
+            known = {
+                h.body[-1] for h in self.library.hypotheses() if not is_action_event(h.body[-1])
+            }
+            self._known_observations = np.array(sorted(known), dtype=np.int64).reshape(
+                -1, len(event)
+            )
+            self._known_set = known
+        if event in self._known_set or not len(self._known_observations):
+            return None
+        distances = np.abs(self._known_observations - np.asarray(event)).sum(axis=1)
+        return tuple(int(v) for v in self._known_observations[int(np.argmin(distances))])
 
     # ------------------------------------------------------------------ acting
 
@@ -181,12 +211,19 @@ class PSLAgent:
         history = history[-self._history_cap :]
         predicted = self.library.predict(history)
         no_match = memory.no_match
+        if not is_action_event(predicted):
+            no_match += 1
+            self.no_match_count += 1
+            nearest = None
+            if self.fallback == "nearest":
+                nearest = self._nearest_known_observation(history[-1])
+            if nearest is not None:
+                history = (*history[:-1], nearest)
+                predicted = self.library.predict(history)
         if is_action_event(predicted):
             action = (int(predicted[0]), int(predicted[1]))
         else:
-            action = memory.last_action
-            no_match += 1
-            self.no_match_count += 1
+            action = STOP if self.fallback == "stop" else memory.last_action
         history = (*history, action)[-self._history_cap :]
         return action, EnvMemory(history, action, no_match)
 
@@ -235,6 +272,7 @@ class PSLAgent:
                 "observation_space": _space_to_json(serialize_space, self.observation_space),
                 "action_space": _space_to_json(serialize_space, self.action_space),
                 "training": self.training,
+                "fallback": self.fallback,
             },
             file_format=AGENT_FILE_FORMAT,
             version=AGENT_FILE_VERSION,
@@ -257,6 +295,7 @@ class PSLAgent:
                 ),
                 action_space=_space_from_json(deserialize_space, document["action_space"]),
                 training=document["training"],
+                fallback=document["fallback"],
             )
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
