@@ -114,3 +114,47 @@ def test_the_teacher_is_a_clear_error_until_it_exists(datasets_path, capsys):  #
         capsys, "record", FAKE_ID, "--episodes", "1", "--dataset", "t-v0", "--no-progress"
     )
     assert status == 2 and "scripted teachers are not available" in err
+
+
+REAL_ENVS = ["KheperaLoad-v0", "KheperaCorridor-v0", "KheperaUnload-v0", "KheperaDelivery-v0"]
+
+
+def registered(env_id):
+    import psl_gym  # noqa: F401  (registers the envs)
+
+    return env_id in gym.registry
+
+
+@pytest.mark.parametrize("env_id", REAL_ENVS)
+def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):  # noqa: F811
+    if not registered(env_id):
+        pytest.skip(f"{env_id} is not registered yet")
+    record_dataset(
+        env_id,
+        "khepera-v0",
+        episodes=1,
+        agent=lambda env: DriveToWall(),
+        env_kwargs={"vary_layout": False, "max_speed": 10},
+        progress=False,
+    )
+    dataset = load_dataset("khepera-v0")
+    env = dataset.recover_environment()
+    assert env.spec.id == env_id and env.unwrapped.max_speed == 10
+    episode = dataset[0]
+    assert {"is_success", "phase", "pose", "carrying", "collision", "command"} <= set(episode.infos)
+    commands = episode.infos["command"][1:]  # the speeds sent, native units at max_speed 10
+    assert set(map(tuple, commands.tolist())) <= {(10, 10), (5, 5), (0, 0)}
+
+
+@pytest.mark.skipif(not HAS_TEACHERS, reason="the scripted teachers are not written yet")
+def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, capsys):  # noqa: F811
+    agent_file = str(tmp_path / "load.json.gz")
+    argv = ["record", "KheperaLoad-v0", "--episodes", "3", "--seed", "0", "--dataset", "load-v0"]
+    assert run_cli(capsys, *argv, "--no-progress")[0] == 0
+    assert run_cli(capsys, "train", "load-v0", "--out", agent_file)[0] == 0
+    status, out, _ = run_cli(
+        capsys, "evaluate", "KheperaLoad-v0", "--agent", agent_file, "--episodes", "2", "--json"
+    )
+    report = json.loads(out)
+    assert status == 0 and report["episodes"] == 2 and 0 <= report["success_rate"] <= 1
+    assert "approach" in report["phases_reached"]

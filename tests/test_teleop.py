@@ -78,3 +78,23 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
     assert load_dataset("cli-v0").total_episodes == 1
     status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1"])
     assert status == 2 and "already exists" in capsys.readouterr().err
+
+
+def test_the_khepera_arena_is_shown_and_driven(datasets_path):  # noqa: F811
+    import psl_gym  # noqa: F401  (registers the envs)
+
+    if "KheperaLoad-v0" not in gym.registry:
+        pytest.skip("KheperaLoad-v0 is not registered yet")
+    env = gym.make("KheperaLoad-v0", render_mode="rgb_array")
+    session = TeleopSession(env, DatasetWriter("khepera-v0", env), seed=0, fps=0)
+    pygame.event.clear()
+    press(pygame.K_UP)
+    session.step()
+    session.step()
+    frame = env.render()
+    assert session.window.get_size() == (frame.shape[1], frame.shape[0])
+    assert session.recorder.infos[-1]["command"] == (20, 20)
+    press(pygame.K_RETURN, pygame.K_ESCAPE)
+    assert not session.step()
+    assert load_dataset("khepera-v0").recover_environment().spec.id == "KheperaLoad-v0"
+    pygame.display.quit()
