@@ -5,9 +5,9 @@ plays 20 episodes (seeds 1000, 1001, ...) and reports the success rate, the task
 collisions, steps, the agent's no-match fallbacks and the episodes where the robot got stuck
 (the paper's "needed help"). ``--json`` prints one JSON object instead.
 
-Stuck: the robot's pose stayed within ``STUCK_MOVE_MM`` and ``STUCK_TURN_RAD`` of where it was
-for ``stuck_after_s`` seconds (standing, or pushing against a wall) in an episode it did not
-complete; the episode ends there, as a person would step in to help.
+Stuck: in an episode it did not complete, the robot stayed within 20 mm and 20 degrees of one
+pose for 10 s (``--stuck-after``), standing or pushing against a wall; the episode ends there,
+as a person would step in to help.
 """
 
 from __future__ import annotations
@@ -137,7 +137,9 @@ def evaluate_policy_on_env(
         for index in tqdm(range(episodes), desc=env_id, unit="episode", disable=not progress):
             detector = StuckDetector(stuck_after_s)
             before = getattr(policy, "no_match_count", None)
-            recorder = run_episode(env, policy, seed=seed + index, stop=detector.update)
+            recorder = run_episode(
+                env, policy, seed=seed + index, deterministic=True, stop=detector.update
+            )
             after = getattr(policy, "no_match_count", None)
             no_match = None if before is None else after - before
             results.append(_episode_summary(recorder, seed + index, no_match, detector.stuck))
@@ -234,7 +236,7 @@ def plot_demonstration_and_repetition(
         demo_seed = next(iter(dataset.storage.get_episode_metadata([episode]))).get("seed")
         env.reset(seed=demo_seed)
         demo_walls = _layout_walls(env)
-        repetition = run_episode(env, policy, seed=seed)
+        repetition = run_episode(env, policy, seed=seed, deterministic=True)
         repetition_walls = _layout_walls(env)
     finally:
         env.close()

@@ -154,10 +154,13 @@ def run_episode(
     policy: Any,
     *,
     seed: int | None,
+    deterministic: bool = False,
     stop: Callable[[dict], bool] | None = None,
 ) -> EpisodeRecorder:
     """Play one episode of ``policy`` (SB3-style ``predict``) and return its data.
 
+    ``deterministic`` goes to ``predict``: recordings keep it False, so a teacher that makes
+    occasional mistakes makes them; evaluation sets it True, as SB3's ``evaluate_policy`` does.
     ``stop(info)`` may end the episode early (evaluation stops robots that are stuck).
     """
     if hasattr(policy, "reset"):
@@ -169,7 +172,7 @@ def run_episode(
     done = False
     while not done:
         action, state = policy.predict(
-            observation, state=state, episode_start=episode_start, deterministic=True
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
         )
         episode_start = np.zeros((1,), dtype=bool)
         observation, reward, terminated, truncated, info = env.step(action)
