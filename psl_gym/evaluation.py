@@ -60,11 +60,7 @@ def _moved(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool
 
 def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool) -> dict:
     infos = recorder.infos
-    phases: list[str] = []
-    for info in infos:
-        phase = str(info.get("phase"))
-        if not phases or phases[-1] != phase:
-            phases.append(phase)
+    phases = [str(info.get("phase")) for info in infos]
     collisions = [bool(info.get("collision", False)) for info in infos]
     onsets = sum(
         1 for before, now in zip(collisions, collisions[1:], strict=False) if now and not before
@@ -73,8 +69,8 @@ def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool
         "seed": seed,
         "success": any(bool(info.get("is_success", False)) for info in infos),
         "steps": len(recorder),
-        "phases": list(dict.fromkeys(phases)),
-        "final_phase": phases[-1] if phases else None,
+        "phases": list(dict.fromkeys(phases)),  # each phase once, in the order reached
+        "final_phase": phases[-1],
         "collisions": onsets + int(collisions[0]),
         "no_match": no_match,
         "stuck": stuck,

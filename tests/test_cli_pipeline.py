@@ -158,3 +158,28 @@ def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, 
     report = json.loads(out)
     assert status == 0 and report["episodes"] == 2 and 0 <= report["success_rate"] <= 1
     assert "approach" in report["phases_reached"]
+
+
+def test_bc_and_ppo_go_to_the_baselines_module(datasets_path, tmp_path, capsys, monkeypatch):  # noqa: F811
+    import sys
+    import types
+
+    calls = []
+    baselines = types.ModuleType("psl_gym.agents.baselines", "Stand-in SB3 baselines.")
+    baselines.add_arguments, baselines.run = (lambda parser: None), (lambda args: 0)  # its CLI
+    baselines.train_bc = lambda ids, out, **opts: calls.append(("bc", ids, out, opts))
+    baselines.train_ppo = lambda env_id, out, **opts: calls.append(("ppo", env_id, out, opts))
+    monkeypatch.setitem(sys.modules, "psl_gym.agents.baselines", baselines)
+    out = str(tmp_path / "m.zip")
+    assert main(["train", "a-v0", "b-v0", "--algo", "bc", "--out", out, "--seed", "3"]) == 0
+    argv = ["train", "--algo", "ppo", "--env", FAKE_ID, "--out", out, "--timesteps", "50"]
+    assert main([*argv, "--env-kwarg", "max_speed=30"]) == 0
+    assert calls == [
+        ("bc", ["a-v0", "b-v0"], out, {"seed": 3}),
+        ("ppo", FAKE_ID, out, {"timesteps": 50, "seed": 0, "env_kwargs": {"max_speed": 30}}),
+    ]
+    assert main(["train", "--algo", "ppo", "--out", out]) == 2
+    assert "needs --env" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "psl_gym.agents.baselines", None)  # not importable
+    assert main(["train", "a-v0", "--algo", "bc", "--out", out]) == 2
+    assert "baselines are not available" in capsys.readouterr().err

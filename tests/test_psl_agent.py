@@ -219,3 +219,22 @@ def test_an_unknown_fallback_is_refused_and_the_fallback_is_saved(tmp_path):
         PSLAgent(fallback="guess")
     trained_agent(fallback="nearest").save(tmp_path / "a.json")
     assert PSLAgent.load(tmp_path / "a.json").fallback == "nearest"
+
+
+def test_load_agent_hands_other_files_to_the_baselines(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    zip_file = tmp_path / "ppo.zip"
+    zip_file.write_bytes(b"PK\x03\x04 an SB3 model")
+    baselines = types.ModuleType("psl_gym.agents.baselines")
+    baselines.load_baseline = lambda path: ("baseline", str(path))
+    monkeypatch.setitem(sys.modules, "psl_gym.agents.baselines", baselines)
+    assert load_agent(zip_file) == ("baseline", str(zip_file))
+
+    def refuse(path):
+        raise ValueError("not an SB3 archive")
+
+    baselines.load_baseline = refuse
+    with pytest.raises(FileFormatError, match="neither a PSL agent .* nor a baseline"):
+        load_agent(zip_file)
