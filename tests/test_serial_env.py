@@ -1,5 +1,6 @@
 """``KheperaSerial-v0`` against the virtual robot through a real pseudo-terminal."""
 
+import json
 import math
 import os
 import signal
@@ -265,34 +266,94 @@ def _demonstration(sim, steps=40):
     return np.array(observations), np.array(actions)
 
 
-def test_a_psl_agent_trained_in_simulation_drives_the_virtual_robot():
+@pytest.fixture(scope="module")
+def psl_agent():
+    """A PSL agent trained on a short demonstration in the simulated KheperaLoad-v0."""
     from psl_gym.agents import PSLAgent
-    from psl_gym.envs.hardware.virtual_robot import make_world
 
     sim = _sim_env_or_skip("KheperaLoad-v0")
-    agent = PSLAgent()
+    agent = PSLAgent(
+        env_ids=["KheperaLoad-v0"],
+        observation_space=sim.observation_space,
+        action_space=sim.action_space,
+    )
     observations, actions = _demonstration(sim)
     sim.close()
     agent.fit([agent.encoder.episode_events(observations, actions, max_speed=20)])
+    return agent
+
+
+@pytest.fixture
+def simulated_robot():
+    """A virtual robot backed by KheperaLoad-v0's world, as ``psl-gym virtual-robot`` runs."""
+    from psl_gym.envs.hardware.virtual_robot import make_world
+
+    _sim_env_or_skip("KheperaLoad-v0")
     world, backing_env = make_world("KheperaLoad-v0", seed=0)
-    start_pose = world.robot_pose
     with VirtualRobot(world) as robot:
-        env = gym.make("KheperaSerial-v0", port=robot.port, max_episode_steps=15)
-        observation, _ = env.reset(seed=0)
-        state, commands, done = None, [], False
-        while not done:
-            action, state = agent.predict(
-                observation, state, episode_start=np.array([not commands])
-            )
-            observation, _, terminated, truncated, info = env.step(action)
-            commands.append(info["command"])
-            done = terminated or truncated
-        env.close()
-        assert robot.requests[-1] == b"D,0,0"
+        yield robot
     backing_env.close()
+
+
+def test_a_psl_agent_trained_in_simulation_drives_the_virtual_robot(psl_agent, simulated_robot):
+    robot, start_pose = simulated_robot, simulated_robot.world.robot_pose
+    env = gym.make("KheperaSerial-v0", port=robot.port, max_episode_steps=15)
+    observation, _ = env.reset(seed=0)
+    state, commands, done = None, [], False
+    while not done:
+        action, state = psl_agent.predict(
+            observation, state, episode_start=np.array([not commands])
+        )
+        observation, _, terminated, truncated, info = env.step(action)
+        commands.append(info["command"])
+        done = terminated or truncated
+    env.close()
+    assert robot.requests[-1] == b"D,0,0"
     assert len(commands) == 15
     assert commands[0] == (10, 10)  # the demonstrated start: forward at half speed
-    assert world.robot_pose[:2] != start_pose[:2]  # the simulated robot moved
+    assert robot.world.robot_pose[:2] != start_pose[:2]  # the simulated robot moved
+
+
+def test_psl_gym_evaluate_drives_the_serial_env_unchanged(
+    psl_agent, simulated_robot, tmp_path, capsys
+):
+    from psl_gym.cli import main
+
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    kwargs = [f"port={simulated_robot.port}", "max_episode_steps=8", f"stage_duration_s={STAGE_S}"]
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
+    argv += ["--json", "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)]
+    assert main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["env_id"] == "KheperaSerial-v0" and report["per_episode"][0]["steps"] == 8
+    assert simulated_robot.requests[-1] == b"D,0,0"
+
+
+def test_teleop_over_the_serial_env_records_a_minari_dataset(robot, tmp_path, monkeypatch):
+    pygame = pytest.importorskip("pygame", reason="pygame is not installed")
+    from psl_gym.recording import DatasetWriter, load_dataset
+    from psl_gym.teleop import COMMANDS, TeleopSession
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    env = gym.make(
+        "KheperaSerial-v0", port=robot.port, render_mode="rgb_array", stage_duration_s=STAGE_S
+    )
+    session = TeleopSession(env, DatasetWriter("robot-v0", env), fps=0, max_episodes=1)
+    # pygame 2.6 can corrupt a posted event whose Python object is gone: keep them alive.
+    keys = [pygame.event.Event(pygame.KEYDOWN, key=key) for key in (pygame.K_UP, pygame.K_RETURN)]
+    pygame.event.clear()
+    pygame.event.post(keys[0])
+    for _ in range(3):
+        assert session.step()
+    pygame.event.post(keys[1])
+    assert not session.step()  # kept the episode, and that was the last
+    env.close()
+    pygame.display.quit()
+    episode = load_dataset("robot-v0")[0]
+    np.testing.assert_allclose(episode.actions, [COMMANDS["forward"]] * 3)
+    assert tuple(episode.observations[0]) == PROXIMITY
+    assert robot.requests[-1] == b"D,0,0"
 
 
 def test_rgb_array_shows_the_readings_as_bars(robot):
