@@ -233,13 +233,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-sine", action="store_true", help="leave out the built-in Case 3")
     parser.add_argument("--seed", type=int, default=0, help="seed of Case 3's sampling jitter")
+    parser.add_argument(
+        "--jitter-s",
+        type=float,
+        default=SINE_JITTER_S,
+        help=f"standard deviation of Case 3's sampling times in s (default {SINE_JITTER_S})",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from psl_gym.cli import CommandError
     from psl_gym.fileio import FileFormatError
 
-    cases: dict[str, list] = {} if args.no_sine else {CASE3: [sine_case(args.seed)]}
+    if not 0 <= args.jitter_s < 1 / SINE_SAMPLE_RATE_HZ:
+        raise CommandError(f"--jitter-s must be in [0, 0.05) s, got {args.jitter_s}")
+    cases: dict[str, list] = {} if args.no_sine else {CASE3: [sine_case(args.seed, args.jitter_s)]}
     for path in args.sequence_file:
         try:
             cases[case_name(path)] = read_sequence_file(path)

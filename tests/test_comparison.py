@@ -88,3 +88,5 @@ def test_command_line(tmp_path, capsys):
     assert main(["compare", "--no-sine", "--sequence-file", str(tmp_path / "x.txt")]) == 2
     assert "x.txt: no such file" in capsys.readouterr().err
     assert main(["compare", "--no-sine", "--out", str(out)]) == 2
+    assert main(["compare", "--jitter-s", "-1", "--out", str(out)]) == 2
+    assert "--jitter-s must be in" in capsys.readouterr().err

@@ -124,6 +124,7 @@ PSL_CORRUPTIONS = {
     "negative counts": ("hypotheses", [[1, 0, -1, 0, 1]], "impossible counts"),
     "bool where int": ("hypotheses", [[1, 0, True, 0, 1]], "'hypotheses' row 0"),
     "bad max_length": ("max_length", 0, "max_length"),
+    "body beyond max_length": ("max_length", 1, "longer than max_length=1"),
     "bad mode": ("confidence_update", "sometimes", "confidence_update"),
     "bad clock": ("clock", "later", "'clock' must be an integer"),
 }

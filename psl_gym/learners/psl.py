@@ -413,6 +413,8 @@ class PSL:
             if node == 0:
                 raise ValueError(f"{where} has an empty body (node 0 is the root)")
             head_event = codec.index_in(events, head, where)
+            if learner.max_length is not None and depths[node] > learner.max_length:
+                raise ValueError(f"{where} is longer than max_length={learner.max_length}")
             if hits < 0 or misses < 0 or hits + misses < 1:
                 raise ValueError(f"{where} has impossible counts hits={hits}, misses={misses}")
             if any(learner._heads[h] == head_event for h in target.hyps):
