@@ -127,17 +127,15 @@ def evaluate_policy_on_env(
         raise InputError(f"--episodes must be at least 1, got {episodes}")
     env, agent = _prepare(env_id, policy, env_kwargs or {})
     label = policy if isinstance(policy, str) else type(agent).__name__
-    policy = agent
     results = []
     try:
         for index in tqdm(range(episodes), desc=env_id, unit="episode", disable=not progress):
             detector = StuckDetector(stuck_after_s)
-            before = getattr(policy, "no_match_count", None)
+            before = getattr(agent, "no_match_count", None)  # PSL agents count fallbacks
             recorder = run_episode(
-                env, policy, seed=seed + index, deterministic=True, stop=detector.update
+                env, agent, seed=seed + index, deterministic=True, stop=detector.update
             )
-            after = getattr(policy, "no_match_count", None)
-            no_match = None if before is None else after - before
+            no_match = None if before is None else agent.no_match_count - before
             results.append(_episode_summary(recorder, seed + index, no_match, detector.stuck))
     finally:
         env.close()
