@@ -163,6 +163,18 @@ def test_a_banner_is_flushed_at_connect(robot):
         assert khepera.read_proximity() == (50,) * 8
 
 
+def test_a_banner_of_any_line_ending_is_flushed_too(robot):
+    robot.close()
+    banner = b"Khepera II\nBIOS 5.02\nno line end: "  # the last line runs into the reply
+    with (
+        VirtualRobot(StubWorld(), banner=banner) as robot,
+        KheperaDriver(robot.port, timeout_s=TIMEOUT_S) as khepera,
+    ):
+        assert khepera.versions == ("5.02", "5.01")
+        assert khepera.banner == [b"Khepera II\n", b"BIOS 5.02\n", b"no line end: b,5.02,5.01\r\n"]
+        assert robot.requests == [b"B", b"B"]  # the first reply was lost in the banner
+
+
 def test_an_unsupported_bios_is_refused(robot, monkeypatch):
     monkeypatch.setattr(vr, "VERSIONS", ("4.06", "4.06"))
     with pytest.raises(UnsupportedFirmware, match="4.06") as caught:

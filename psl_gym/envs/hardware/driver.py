@@ -62,7 +62,6 @@ DEFAULT_TIMEOUT_S = 0.25  # an N exchange takes ~50 ms at 9600 baud
 DEFAULT_RETRIES = 1
 SUPPORTED_BIOS_MAJOR = 5  # the Khepera II's BIOS 5.x (DESIGN.md §5: b,5.02,5.01)
 MAX_REPLY_BYTES = 256  # longer than any reply: a line this long without an end is garbage
-MAX_BANNER_LINES = 50
 
 
 class KheperaDriver:
@@ -185,15 +184,16 @@ class KheperaDriver:
         )
 
     def _handshake(self) -> Versions:
-        """Flush the banner and read the versions: lines before ``b,...`` are banner."""
+        """Flush the banner and read the versions: any line before ``b,...`` is banner.
+
+        Each attempt has ``timeout_s`` in all, however many banner lines come in it.
+        """
         self._discard_input()
         for _ in range(1 + self.retries):
             self._write(encode_request("B", (), self.line_ending))
-            for _ in range(MAX_BANNER_LINES):
-                line = self._read_line()
-                if not line:
-                    break  # lost: send B again
-                if line.startswith(b"b,"):
+            deadline = time.monotonic() + self.timeout_s
+            while line := self._read_raw_line(deadline):
+                if line.startswith(b"b,") and line.endswith(REPLY_END):
                     return parse_reply("B", line)
                 self.banner.append(line)
         if self.banner:  # something answers, but not SerCom: a wrong baud garbles every line
@@ -227,13 +227,21 @@ class KheperaDriver:
             raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
 
     def _read_line(self) -> bytes:
-        """One reply line within ``timeout_s``; b"" if nothing came; ProtocolError if partial.
+        """One reply line within ``timeout_s``; b"" if nothing came; ProtocolError if partial."""
+        line = self._read_raw_line(time.monotonic() + self.timeout_s)
+        if line and not line.endswith(b"\n"):
+            raise ProtocolError(f"incomplete reply within {self.timeout_s} s", line)
+        if line and not line.endswith(REPLY_END):
+            raise ProtocolError("reply not ended by \\r\\n", line)
+        return line
+
+    def _read_raw_line(self, deadline: float) -> bytes:
+        """Bytes up to and including the next LF, or whatever came by ``deadline`` (monotonic).
 
         pyserial's ``read_until`` can overrun its timeout by a whole timeout (each byte's read
         gets the full timeout), so the deadline is enforced here. Bytes after the line's end
         stay in ``_pending`` for the next line (the banner arrives as several lines at once).
         """
-        deadline = time.monotonic() + self.timeout_s
         try:
             while b"\n" not in self._pending:
                 remaining = deadline - time.monotonic()
@@ -243,15 +251,8 @@ class KheperaDriver:
                 self._pending += self._serial.read(max(1, self._serial.in_waiting))
         except PORT_ERRORS as exc:
             raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
-        end = self._pending.find(b"\n") + 1
-        if not end:
-            partial, self._pending = bytes(self._pending), bytearray()
-            if partial:
-                raise ProtocolError(f"incomplete reply within {self.timeout_s} s", partial)
-            return b""
+        end = self._pending.find(b"\n") + 1 or len(self._pending)
         line, self._pending = bytes(self._pending[:end]), self._pending[end:]
-        if not line.endswith(REPLY_END):
-            raise ProtocolError("reply not ended by \\r\\n", line)
         return line
 
     # --- lifetime ----------------------------------------------------------------------------
