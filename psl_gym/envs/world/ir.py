@@ -56,9 +56,10 @@ def _local_rays() -> tuple[np.ndarray, np.ndarray]:
 
 
 LOCAL_RAY_STARTS, LOCAL_RAY_DIRECTIONS = _local_rays()
-_LX, _LY = LOCAL_RAY_STARTS.T.copy()
-_DX, _DY = LOCAL_RAY_DIRECTIONS.T.copy()
-_TINY = 1e-300
+# Rows: origin x, y, direction x, y, 1 (the 1 picks up the translation in ray_distances).
+_LOCAL_RAYS = np.vstack(
+    [LOCAL_RAY_STARTS.T, LOCAL_RAY_DIRECTIONS.T, np.ones(len(LOCAL_RAY_STARTS))]
+)
 
 
 def response(distance_mm: np.ndarray) -> np.ndarray:
@@ -71,33 +72,42 @@ def ray_distances(
 ) -> np.ndarray:
     """Distance (mm) along every ray to the nearest wall box or circle; RAY_LENGTH_MM if none.
 
-    ``boxes`` is (4, n): rows x_min, y_min, x_max, y_max; ``circles`` is (3, k): rows x, y, radius.
-    We cast in numpy (the slab test for the axis-aligned walls) rather than with pymunk's segment
-    queries: one query costs ~5 us from Python and a reading needs 24. Element-wise operations on
-    (rays, shapes) arrays, few reductions: numpy's per-call overhead dominates at this size.
+    ``boxes`` is (4, 1, n): rows x_min, x_max, y_min, y_max; ``circles`` is (3, k): rows x, y,
+    radius. We cast in numpy (the slab test for the axis-aligned walls) rather than with pymunk's
+    segment queries: one query costs ~5 us from Python and a reading needs 24. At this size
+    numpy's per-call overhead dominates, so the code keeps the number of numpy calls small.
     """
     x, y, heading = pose
-    cos_h, sin_h = math.cos(heading), math.sin(heading)
-    ox = (_LX * cos_h - _LY * sin_h + x)[:, None]  # ray origins, world frame, (r, 1)
-    oy = (_LX * sin_h + _LY * cos_h + y)[:, None]
-    dx = (_DX * cos_h - _DY * sin_h)[:, None]  # unit directions
-    dy = (_DX * sin_h + _DY * cos_h)[:, None]
-    # 1 / (d + tiny): no division by zero for axis-parallel rays (numpy's errstate costs ~10 us).
-    ix, iy = 1.0 / (dx + _TINY), 1.0 / (dy + _TINY)
-    tx1, tx2 = (boxes[0] - ox) * ix, (boxes[2] - ox) * ix  # (r, n)
-    ty1, ty2 = (boxes[1] - oy) * iy, (boxes[3] - oy) * iy
-    enter = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
-    leave = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
-    hit = (enter <= leave) & (leave >= 0.0)
-    distances = np.where(hit, enter, RAY_LENGTH_MM).min(axis=1)
+    c, s = math.cos(heading), math.sin(heading)
+    # Rows: origin x, x, y, y and direction x, x, y, y of every ray in the world frame (r columns).
+    transform = np.array(
+        (
+            (c, -s, 0, 0, x),
+            (c, -s, 0, 0, x),
+            (s, c, 0, 0, y),
+            (s, c, 0, 0, y),
+            (0, 0, c, -s, 0),
+            (0, 0, c, -s, 0),
+            (0, 0, s, c, 0),
+            (0, 0, s, c, 0),
+        )
+    )
+    rays = (transform @ _LOCAL_RAYS)[:, :, None]  # (8, r, 1)
+    # d + tiny: no division by zero for axis-parallel rays (numpy's errstate costs ~10 us).
+    t = (boxes - rays[:4]) / (rays[4:] + 1e-300)  # slab entry/exit distances, (4, r, n)
+    near, far = np.minimum(t[0::2], t[1::2]), np.maximum(t[0::2], t[1::2])  # (2, r, n)
+    enter = np.maximum(np.maximum(near[0], near[1]), 0.0)  # 0 if a ray starts inside a wall
+    leave = np.minimum(far[0], far[1])
+    distances = np.where(enter <= leave, enter, RAY_LENGTH_MM).min(axis=1)
+    origin, direction = rays[0:4:2, :, 0], rays[4::2, :, 0]  # (2, r)
     if circles.shape[1]:
-        fx, fy = ox - circles[0], oy - circles[1]  # (r, k)
-        b = fx * dx + fy * dy
+        fx, fy = origin[0, :, None] - circles[0], origin[1, :, None] - circles[1]  # (r, k)
+        b = fx * direction[0, :, None] + fy * direction[1, :, None]
         disc = b * b - (fx * fx + fy * fy) + circles[2] * circles[2]
-        t = -b - np.sqrt(np.maximum(disc, 0.0))
-        t = np.where((disc >= 0.0) & (t >= 0.0), t, RAY_LENGTH_MM)
-        distances = np.minimum(distances, t.min(axis=1))
-    return np.clip(distances, 0.0, RAY_LENGTH_MM)  # 0 if a ray starts inside a wall
+        hit = -b - np.sqrt(np.maximum(disc, 0.0))
+        hit = np.where((disc >= 0.0) & (hit >= 0.0), hit, RAY_LENGTH_MM)
+        distances = np.minimum(distances, hit.min(axis=1))
+    return np.minimum(distances, RAY_LENGTH_MM)
 
 
 def readings(
@@ -110,5 +120,6 @@ def readings(
     weighted = (response(distances) * _RAY_WEIGHT_TILE).reshape(NUM_IR_SENSORS, RAYS_PER_SENSOR)
     clean = np.maximum(weighted.max(axis=1), residual)
     if noise > 0.0:
-        clean = clean * rng.uniform(1.0 - noise, 1.0 + noise, NUM_IR_SENSORS)
-    return np.clip(np.rint(clean), 0, IR_MAX_READING).astype(np.int64)
+        clean *= rng.uniform(1.0 - noise, 1.0 + noise, NUM_IR_SENSORS)
+    # Readings are >= 0 here, so adding 0.5 and truncating rounds them (cheaper than np.rint).
+    return (np.minimum(clean, IR_MAX_READING) + 0.5).astype(np.int64)

@@ -34,43 +34,29 @@ class DifferentialDrive:
         self.left_pulses = 0.0  # encoder counters
         self.right_pulses = 0.0
         self.slip = (1.0, 1.0)  # multiplicative wheel noise on ground speed, 1.0 = none
-        self._motion = (0.0, 0.0)  # (forward mm/s, turn rad/s) at the current speeds
-        self._settled = True  # actual speeds equal the target: nothing to ramp or recompute
 
     def set_target(self, left: int, right: int) -> None:
         """Command new wheel speeds; the firmware clips them to +-127 units."""
         limit = NATIVE_SPEED_LIMIT
         self.target = (max(-limit, min(limit, int(left))), max(-limit, min(limit, int(right))))
-        self._settled = False
 
     def set_slip(self, left: float, right: float) -> None:
         """Scale each wheel's ground speed (wheel noise); the encoders do not see slip."""
         self.slip = (left, right)
-        self._settled = False
 
-    def advance(self, dt_s: float, substeps: int) -> list[tuple[float, float]]:
-        """Ramp the actual speeds towards the target over ``substeps`` substeps of ``dt_s``.
+    def advance(self, dt_s: float) -> tuple[float, float]:
+        """Ramp the actual speeds towards the target for ``dt_s`` and update the encoders.
 
-        Returns the motion (forward mm/s, turn rad/s) of every substep; updates the encoders.
+        Returns the mean motion over ``dt_s``: (forward mm/s, turn rad/s), slip included.
         """
-        if self._settled:  # the common case: constant speeds, no per-substep work
-            self.left_pulses += self.left * PULSES_PER_UNIT_S * dt_s * substeps
-            self.right_pulses += self.right * PULSES_PER_UNIT_S * dt_s * substeps
-            return [self._motion] * substeps
-        motions = []
         max_change = MAX_ACCEL_UNITS_PER_S2 * dt_s
-        for _ in range(substeps):
-            self.left += max(-max_change, min(max_change, self.target[0] - self.left))
-            self.right += max(-max_change, min(max_change, self.target[1] - self.right))
-            self.left_pulses += self.left * PULSES_PER_UNIT_S * dt_s
-            self.right_pulses += self.right * PULSES_PER_UNIT_S * dt_s
-            left_mm_s = self.left * self.slip[0] * SPEED_UNIT_MM_S
-            right_mm_s = self.right * self.slip[1] * SPEED_UNIT_MM_S
-            forward = 0.5 * (left_mm_s + right_mm_s)
-            motions.append((forward, (right_mm_s - left_mm_s) / WHEEL_SPACING_MM))
-        self._settled = (self.left, self.right) == self.target
-        self._motion = motions[-1]
-        return motions
+        self.left, mean_left = _ramp(self.left, self.target[0], max_change)
+        self.right, mean_right = _ramp(self.right, self.target[1], max_change)
+        self.left_pulses += mean_left * PULSES_PER_UNIT_S * dt_s
+        self.right_pulses += mean_right * PULSES_PER_UNIT_S * dt_s
+        left_mm_s = mean_left * self.slip[0] * SPEED_UNIT_MM_S
+        right_mm_s = mean_right * self.slip[1] * SPEED_UNIT_MM_S
+        return 0.5 * (left_mm_s + right_mm_s), (right_mm_s - left_mm_s) / WHEEL_SPACING_MM
 
     @property
     def speeds(self) -> tuple[int, int]:
@@ -80,6 +66,16 @@ class DifferentialDrive:
     @property
     def stopped(self) -> bool:
         return self.speeds == (0, 0)
+
+
+def _ramp(speed: float, target: int, max_change: float) -> tuple[float, float]:
+    """(end speed, mean speed) of a linear ramp towards ``target`` by at most ``max_change``."""
+    gap = target - speed
+    if abs(gap) <= max_change:  # reaches the target, then holds it
+        fraction = abs(gap) / max_change if max_change > 0.0 else 0.0
+        return float(target), target - 0.5 * gap * fraction
+    change = math.copysign(max_change, gap)
+    return speed + change, speed + 0.5 * change
 
 
 def _round_half_away(value: float) -> int:

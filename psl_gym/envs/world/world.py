@@ -2,9 +2,11 @@
 
 No gymnasium here: the envs, the virtual serial robot and the scripted teachers all drive this.
 The pymunk space is in mm, g and s. The robot is a dynamic body whose velocity is set from the
-wheel speeds before every substep (the wheels' motors are far stronger than anything it meets),
-so pymunk resolves its contacts: it stops at walls and pushes cylinders. Cylinders slide with
-floor friction (a pivot and a gear joint to the static body, the usual top-down friction).
+wheel speeds (kinematic drive), so that pymunk resolves its contacts: it stops at walls, slides
+along them and pushes cylinders. Physics runs in substeps of <= 10 ms (>= 100 Hz); a chunk in
+which nothing is within reach of the robot is one step, which for a free body is exactly the
+same motion. Cylinders slide with floor friction (a pivot and a gear joint to the static body,
+the usual top-down friction in pymunk).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM, Layout
 from psl_gym.envs.world.robot import ROBOT_MASS_G, ROBOT_RADIUS_MM, DifferentialDrive
 
 SUBSTEP_S = 0.01  # physics at >= 100 Hz
+FREE_MARGIN_MM = 5.0  # extra clearance before a chunk counts as free flight
 HANDS_STEP_S = 0.1  # the hands' state machine runs at least this often
 CYLINDER_MASS_G = 35.0  # ASSUMPTION: 5 cm wooden block, about 3 cm high
 FLOOR_FRICTION = 0.4  # cylinder on the arena floor
@@ -27,6 +30,9 @@ GRAVITY_MM_S2 = 9810.0
 WALL_FRICTION = 0.2  # the robot slides along walls it touches
 
 ROBOT, WALL, CYLINDER = 1, 2, 3  # pymunk collision types
+_CIRCLE_REACH_MM = ir.RAY_LENGTH_MM + 30.0  # robot centre to the farthest point a ray reaches
+_NO_CIRCLES = np.zeros((3, 0))
+_ROBOT_GROUP = pymunk.ShapeFilter(group=1)
 
 
 def _contact_begins(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
@@ -86,9 +92,13 @@ class World:
             shape.friction = WALL_FRICTION
             shape.collision_type = WALL
             self.space.add(shape)
-        self._wall_boxes = np.array(
-            [(w.x_min, w.y_min, w.x_max, w.y_max) for w in layout.walls], dtype=float
-        ).T.copy()
+        self._wall_boxes = (
+            np.array(  # rows x_min, x_max, y_min, y_max: for ir.ray_distances
+                [[(w.x_min, w.x_max, w.y_min, w.y_max)] for w in layout.walls], dtype=float
+            )
+            .transpose(2, 1, 0)
+            .copy()
+        )
         x, y, heading = layout.start_pose
         self.body = pymunk.Body(ROBOT_MASS_G, pymunk.moment_for_circle(ROBOT_MASS_G, 0, 35.0))
         self.body.position = (x, y)
@@ -96,6 +106,7 @@ class World:
         robot_shape = pymunk.Circle(self.body, ROBOT_RADIUS_MM)
         robot_shape.friction = WALL_FRICTION
         robot_shape.collision_type = ROBOT
+        robot_shape.filter = _ROBOT_GROUP  # so that bounding-box queries skip the robot itself
         self.space.add(self.body, robot_shape)
         # Contacts are counted when they begin and end (a per-substep callback costs too much).
         self._contacts = dict(wall=0, cylinder=0, touched_wall=False, touched_cylinder=False)
@@ -145,10 +156,13 @@ class World:
 
     def _ray_distances(self) -> np.ndarray:
         """Every IR ray's distance (mm) to the walls, the floor cylinders and the hands."""
+        pose = self.robot_pose
         circles = [(*self.cylinder_position(c), CYLINDER_RADIUS_MM) for c in self.floor_cylinders()]
         circles += [(x, y, HAND_RADIUS_MM) for x, y in self.hand_points]
-        circles = np.array(circles, dtype=float).reshape(-1, 3).T
-        return ir.ray_distances(self.robot_pose, self._wall_boxes, circles)
+        # Only circles within reach of some ray (most steps: none, and numpy work is saved).
+        circles = [c for c in circles if math.dist(c[:2], pose[:2]) < _CIRCLE_REACH_MM + c[2]]
+        circles = np.array(circles, dtype=float).T if circles else _NO_CIRCLES
+        return ir.ray_distances(pose, self._wall_boxes, circles)
 
     def read_ambient(self) -> np.ndarray:
         """The 8 ambient-light readings: a dim room, ~500 everywhere (a simple model on purpose)."""
@@ -175,22 +189,48 @@ class World:
 
     def _physics(self, dt_s: float) -> None:
         substeps = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
-        sub_dt = dt_s / substeps
+        sub_dt = dt_s / substeps  # <= 10 ms
         if self.wheel_noise > 0.0:
             self.drive.set_slip(*(1.0 + self.wheel_noise * self.rng.standard_normal(2)))
+        forward, turn = self.drive.advance(dt_s)  # mean motion over the chunk
         body, step, contacts = self.body, self.space.step, self._contacts
-        # A free body keeps its velocity between substeps, so we re-aim it only when it turns,
-        # touches something or the wheel speeds change (setting a pymunk attribute costs ~2 us).
-        last = None
-        for motion in self.drive.advance(sub_dt, substeps):
-            forward, turn = motion
-            if turn != 0.0 or motion != last or contacts["wall"] or contacts["cylinder"]:
-                angle = body.angle
-                body.velocity = (forward * math.cos(angle), forward * math.sin(angle))
-                body.angular_velocity = turn
-                last = motion
-            step(sub_dt)
+        # Aim the body once per chunk along the chord of the arc the wheels drive: the free body
+        # then ends the chunk exactly where the arc does (substeps lie within 1 mm of the arc),
+        # with no Python work per substep. A wall contact only removes the velocity into the
+        # wall, as re-aiming would; pushing a cylinder we re-aim every substep, as the motors
+        # hold the wheel speeds against it.
+        half_turn = 0.5 * turn * dt_s
+        chord = forward * (math.sin(half_turn) / half_turn if half_turn else 1.0)
+        direction = body.angle + half_turn
+        body.velocity = (chord * math.cos(direction), chord * math.sin(direction))
+        body.angular_velocity = turn
+        if self._free_flight(abs(chord) * dt_s):
+            # Nothing within reach: one step gives exactly what the substeps would (a free body
+            # moves linearly) without their Python overhead. Contacts always get the substeps.
+            step(dt_s)
+        else:
+            for _ in range(substeps):
+                if contacts["cylinder"]:
+                    angle = body.angle
+                    body.velocity = (forward * math.cos(angle), forward * math.sin(angle))
+                    body.angular_velocity = turn
+                step(sub_dt)
         self.time_s += dt_s
+
+    def _free_flight(self, travel_mm: float) -> bool:
+        """Whether no contact can happen while the robot moves ``travel_mm``: no contact now, no
+        cylinder sliding, no shape's bounding box within reach of the robot's."""
+        contacts = self._contacts
+        if contacts["wall"] or contacts["cylinder"]:
+            return False
+        for cylinder in self.cylinders:
+            if cylinder.on_floor and cylinder.body.velocity.length > 0.01:  # mm/s
+                return False
+        x, y = self.body.position
+        reach = ROBOT_RADIUS_MM + travel_mm + FREE_MARGIN_MM
+        return not self.space.bb_query(
+            pymunk.BB(x - reach, y - reach, x + reach, y + reach), _ROBOT_GROUP
+        )
 
     # --- privileged state (for tasks, teachers, rendering) ---
 
