@@ -167,19 +167,24 @@ def evaluate_policy_on_env(
 def plot_trajectories(
     panels: Sequence[tuple[str, Any, Any]], path: str | os.PathLike, *, title: str | None = None
 ) -> Path:
-    """Save a PNG with one panel per ``(label, poses (T, 3) mm, walls or None)``, side by side.
+    """Save a PNG with one panel per ``(label, poses (T, 3) mm, layout or None)``, side by side.
 
-    ``walls`` are boxes with ``x_min, y_min, x_max, y_max`` (mm), e.g. ``layout.walls``.
+    A ``layout`` (e.g. ``env.unwrapped.layout``) is drawn from its ``walls`` (boxes with
+    ``x_min, y_min, x_max, y_max``, mm) and ``cylinders`` (centres, mm) where it has them.
     """
     from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Circle, Rectangle
+
+    from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
 
     figure = Figure(figsize=(4.5 * len(panels), 4.5), layout="constrained")
     axes = figure.subplots(1, len(panels), squeeze=False)[0]
-    for ax, (label, poses, walls) in zip(axes, panels, strict=True):
-        for wall in walls or ():
+    for ax, (label, poses, layout) in zip(axes, panels, strict=True):
+        for wall in getattr(layout, "walls", ()):
             width, height = wall.x_max - wall.x_min, wall.y_max - wall.y_min
             ax.add_patch(Rectangle((wall.x_min, wall.y_min), width, height, color="0.6"))
+        for centre in getattr(layout, "cylinders", ()):
+            ax.add_patch(Circle(centre, CYLINDER_RADIUS_MM, color="tab:brown", alpha=0.6))
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         if len(poses):
             ax.plot(poses[:, 0], poses[:, 1], color="tab:blue", linewidth=1.2)
@@ -197,11 +202,6 @@ def plot_trajectories(
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=110)
     return path
-
-
-def _layout_walls(env: Any) -> Any:
-    layout = getattr(env.unwrapped, "layout", None)
-    return getattr(layout, "walls", None)
 
 
 def plot_demonstration_and_repetition(
@@ -229,17 +229,17 @@ def plot_demonstration_and_repetition(
         check_dataset_env(dataset, env)
         demo_seed = next(iter(dataset.storage.get_episode_metadata([episode]))).get("seed")
         env.reset(seed=demo_seed)
-        demo_walls = _layout_walls(env)
+        demo_layout = getattr(env.unwrapped, "layout", None)
         repetition = run_episode(env, policy, seed=seed, deterministic=True)
-        repetition_walls = _layout_walls(env)
+        repetition_layout = getattr(env.unwrapped, "layout", None)
     finally:
         env.close()
     summary = _episode_summary(repetition, seed, None, False)
     outcome = "success" if summary["success"] else f"failed in {summary['final_phase']}"
     return plot_trajectories(
         [
-            (f"demonstration (seed {demo_seed})", demo.infos["pose"], demo_walls),
-            (f"repetition (seed {seed}): {outcome}", summary["poses"], repetition_walls),
+            (f"demonstration (seed {demo_seed})", demo.infos["pose"], demo_layout),
+            (f"repetition (seed {seed}): {outcome}", summary["poses"], repetition_layout),
         ],
         path,
         title=env_id,

@@ -77,8 +77,12 @@ def test_trajectory_plots_are_pngs(tmp_path, wall_agent):
     class Box:
         x_min, y_min, x_max, y_max = 200.0, -50.0, 220.0, 50.0
 
+    class Layout:
+        walls, cylinders = [Box()], [(150.0, 0.0)]
+
     poses = np.array([[0, 0, 0], [50, 5, 0.1], [100, 0, 0]], dtype=float)
-    path = plot_trajectories([("a", poses, [Box()]), ("b", poses[:2], None)], tmp_path / "t.png")
+    panels = [("a", poses, Layout()), ("b", poses[:2], None)]
+    path = plot_trajectories(panels, tmp_path / "t.png")
     assert Image.open(path).size[0] > Image.open(path).size[1] > 100
     path = plot_demonstration_and_repetition("wall-v0", wall_agent, tmp_path / "demo.png", seed=5)
     assert Image.open(path).format == "PNG"
