@@ -2,7 +2,7 @@
 
 Serial settings are the robot's: 8 data bits, no parity, 2 stop bits, no flow control, 9600
 baud unless the robot's start mode selects another rate. Any pyserial URL works as the port
-(``/dev/ttyUSB0``, ``socket://host:port``, ``loop://``), through ``serial.serial_for_url``.
+(``/dev/ttyUSB0``, ``socket://host:port``, ``rfc2217://host:port``), by ``serial.serial_for_url``.
 
 The rules every command follows:
 
@@ -104,7 +104,7 @@ class KheperaDriver:
                 timeout=self.timeout_s,
                 write_timeout=self.timeout_s,
             )
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except PORT_ERRORS as exc:  # a bad baud rate or URL scheme stays a ValueError
             raise RobotDisconnected(f"could not open port {port!r}: {exc}") from exc
         try:
             self.versions = self._handshake()
