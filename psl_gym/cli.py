@@ -41,7 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue  # not written yet
         summary = (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
-        sub = subparsers.add_parser(name, help=summary, description=module.__doc__)
+        sub = subparsers.add_parser(
+            name,
+            help=summary,
+            description=module.__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         module.add_arguments(sub)
         sub.set_defaults(_run=module.run)
     return parser

@@ -89,7 +89,9 @@ def read_json(
     try:
         document = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FileFormatError(path, f"not a psl-gym {file_format} file: invalid JSON ({exc})") from None
+        raise FileFormatError(
+            path, f"not a psl-gym {file_format} file: invalid JSON ({exc})"
+        ) from None
     if not isinstance(document, dict) or "format" not in document:
         raise FileFormatError(path, f"not a psl-gym {file_format} file: no 'format' field")
     if document["format"] != file_format:
