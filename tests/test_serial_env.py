@@ -19,7 +19,8 @@ import psl_gym  # noqa: F401  (registers the ids)
 from psl_gym.envs import spaces
 from psl_gym.envs.hardware import ProtocolError, RobotDisconnected, RobotTimeout
 from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
-from psl_gym.envs.hardware.virtual_robot import StubWorld, VirtualRobot
+from psl_gym.envs.hardware.stub_world import StubWorld
+from psl_gym.envs.hardware.virtual_robot import VirtualRobot
 
 pytestmark = pytest.mark.timeout(30)
 

@@ -23,7 +23,8 @@ from psl_gym.envs.hardware import (
     UnsupportedFirmware,
 )
 from psl_gym.envs.hardware import virtual_robot as vr
-from psl_gym.envs.hardware.virtual_robot import DEFAULT_BANNER, StubWorld, VirtualRobot
+from psl_gym.envs.hardware.stub_world import StubWorld
+from psl_gym.envs.hardware.virtual_robot import DEFAULT_BANNER, VirtualRobot
 
 pytestmark = pytest.mark.timeout(20)
 

@@ -67,7 +67,8 @@ MAX_REPLY_BYTES = 256  # longer than any reply: a line this long without an end 
 class KheperaDriver:
     """An open connection to one robot; use as a context manager or call :meth:`close`.
 
-    >>> from psl_gym.envs.hardware.virtual_robot import StubWorld, VirtualRobot
+    >>> from psl_gym.envs.hardware.stub_world import StubWorld
+    >>> from psl_gym.envs.hardware.virtual_robot import VirtualRobot
     >>> with VirtualRobot(StubWorld()) as robot, KheperaDriver(robot.port) as khepera:
     ...     khepera.set_speeds(10, -10)
     ...     khepera.read_speeds()

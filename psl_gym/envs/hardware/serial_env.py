@@ -168,7 +168,8 @@ class KheperaSerialEnv(gym.Env):
 
     ## Example
 
-    >>> from psl_gym.envs.hardware.virtual_robot import StubWorld, VirtualRobot
+    >>> from psl_gym.envs.hardware.stub_world import StubWorld
+    >>> from psl_gym.envs.hardware.virtual_robot import VirtualRobot
     >>> robot = VirtualRobot(StubWorld(proximity=(7,) * 8)).start()
     >>> env = KheperaSerialEnv(port=robot.port, odometry=True)
     >>> observation, info = env.reset(seed=0)

@@ -1,5 +1,8 @@
 """Run a virtual Khepera II on a pseudo-terminal, backed by a simulated world (prints its path).
 
+    psl-gym virtual-robot KheperaLoad-v0          # first line: the port, e.g. /dev/pts/3
+    psl-gym evaluate KheperaSerial-v0 --agent load.json --episodes 1 --env-kwarg port=/dev/pts/3
+
 The virtual robot answers SerCom on a pty exactly as the firmware formats it (DESIGN.md §5), so
 ``KheperaSerial-v0`` and the driver can be exercised end to end without the robot. Its world
 advances in real time, by the wall-clock time between requests; optionally the line's byte rate
@@ -7,13 +10,12 @@ at the chosen baud is emulated (8N2 is 11 bits per byte: an N exchange at 9600 b
 ~50 ms). Tests inject faults: reply delay, dropped and garbled replies, a hang-up, a banner.
 
 The world is anything with the :class:`RobotWorld` methods: the simulated world of a task env
-(``gym.make(env_id).unwrapped.world``) or :class:`StubWorld`, a bare kinematic robot.
+(``gym.make(env_id).unwrapped.world``) or ``stub_world.StubWorld``, a bare kinematic robot.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import select
 import sys
@@ -33,8 +35,7 @@ from psl_gym.envs.hardware.protocol import (
     format_reply,
     parse_request,
 )
-from psl_gym.envs.spaces import NUM_IR_SENSORS, SPEED_UNIT_MM_S, STAGE_DURATION_S
-from psl_gym.envs.world.robot import PULSES_PER_UNIT_S, WHEEL_SPACING_MM
+from psl_gym.envs.spaces import STAGE_DURATION_S
 
 BITS_PER_BYTE = 11  # start bit, 8 data bits, 2 stop bits
 VERSIONS = ("5.02", "5.01")  # BIOS, protocol (DESIGN.md §5)
@@ -54,53 +55,6 @@ class RobotWorld(Protocol):
     def read_proximity(self) -> np.ndarray: ...
     def read_ambient(self) -> np.ndarray: ...
     def set_position_counters(self, left: int, right: int) -> None: ...
-
-
-class StubWorld:
-    """A differential-drive robot alone in an empty square: constant IR, exact kinematics.
-
-    For testing the line without the simulator: wheels follow commands at once (no ramp).
-    """
-
-    def __init__(self, proximity: tuple[int, ...] = (50,) * 8, ambient: int = 500) -> None:
-        if len(proximity) != NUM_IR_SENSORS:
-            raise ValueError(f"proximity needs {NUM_IR_SENSORS} readings, got {proximity!r}")
-        self.proximity = np.asarray(proximity, dtype=np.int64)
-        self.ambient = np.full(NUM_IR_SENSORS, ambient, dtype=np.int64)
-        self.wheel_speeds = (0, 0)
-        self.robot_pose = (0.0, 0.0, 0.0)  # x mm, y mm, heading rad
-        self.time_s = 0.0
-        self._pulses = [0.0, 0.0]
-
-    @property
-    def position_counters(self) -> tuple[int, int]:
-        return int(self._pulses[0]), int(self._pulses[1])
-
-    def set_position_counters(self, left: int, right: int) -> None:
-        self._pulses = [float(left), float(right)]
-
-    def set_wheel_speeds(self, left: int, right: int) -> None:
-        self.wheel_speeds = (int(left), int(right))
-
-    def advance(self, dt_s: float) -> None:
-        left, right = (s * SPEED_UNIT_MM_S * dt_s for s in self.wheel_speeds)  # mm
-        x, y, heading = self.robot_pose
-        heading_mid = heading + (right - left) / (2 * WHEEL_SPACING_MM)
-        forward = (left + right) / 2
-        self.robot_pose = (
-            x + forward * math.cos(heading_mid),
-            y + forward * math.sin(heading_mid),
-            heading + (right - left) / WHEEL_SPACING_MM,
-        )
-        for wheel, speed in enumerate(self.wheel_speeds):
-            self._pulses[wheel] += speed * PULSES_PER_UNIT_S * dt_s
-        self.time_s += dt_s
-
-    def read_proximity(self) -> np.ndarray:
-        return self.proximity.copy()
-
-    def read_ambient(self) -> np.ndarray:
-        return self.ambient.copy()
 
 
 @dataclass
@@ -124,6 +78,7 @@ class VirtualRobot:
     ``baud`` emulates the line's byte rate (None: instant replies). ``banner`` is printed
     before the first reply, as a robot powered up just as the client connected.
 
+    >>> from psl_gym.envs.hardware.stub_world import StubWorld
     >>> with VirtualRobot(StubWorld()) as robot:
     ...     robot.port.startswith("/dev/")
     True
@@ -313,11 +268,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--instant", action="store_true", help="reply at once instead of at the baud's byte rate"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the world's layout")
-    parser.add_argument("--banner", action="store_true", help="print a banner before replying")
+    parser.add_argument(
+        "--banner", action="store_true", help="a power-up banner before the first reply"
+    )
     parser.add_argument(
         "--stub-world",
         action="store_true",
-        help="a bare robot in an empty square (constant IR) instead of ENV_ID's world",
+        help="a bare robot on an empty floor (constant IR) instead of ENV_ID's world",
     )
 
 
@@ -345,7 +302,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.baud <= 0:
         raise CommandError(f"--baud must be positive, got {args.baud}")
-    world, env = (StubWorld(), None) if args.stub_world else make_world(args.env_id, args.seed)
+    if args.stub_world:
+        from psl_gym.envs.hardware.stub_world import StubWorld
+
+        world, env = StubWorld(), None
+    else:
+        world, env = make_world(args.env_id, args.seed)
     robot = VirtualRobot(
         world,
         baud=None if args.instant else args.baud,
