@@ -98,7 +98,7 @@ def ray_distances(
     near, far = np.minimum(t[0::2], t[1::2]), np.maximum(t[0::2], t[1::2])  # (2, r, n)
     enter = np.maximum(np.maximum(near[0], near[1]), 0.0)  # 0 if a ray starts inside a wall
     leave = np.minimum(far[0], far[1])
-    distances = np.where(enter <= leave, enter, RAY_LENGTH_MM).min(axis=1)
+    distances = np.where(enter <= leave, enter, RAY_LENGTH_MM).min(axis=1, initial=RAY_LENGTH_MM)
     origin, direction = rays[0:4:2, :, 0], rays[4::2, :, 0]  # (2, r)
     if circles.shape[1]:
         fx, fy = origin[0, :, None] - circles[0], origin[1, :, None] - circles[1]  # (r, k)

@@ -92,15 +92,12 @@ class World:
             shape.friction = WALL_FRICTION
             shape.collision_type = WALL
             self.space.add(shape)
-        self._wall_boxes = (
-            np.array(  # rows x_min, x_max, y_min, y_max: for ir.ray_distances
-                [[(w.x_min, w.x_max, w.y_min, w.y_max)] for w in layout.walls], dtype=float
-            )
-            .transpose(2, 1, 0)
-            .copy()
-        )
+        # Rows x_min, x_max, y_min, y_max, shaped (4, 1, walls) for ir.ray_distances.
+        boxes = [(w.x_min, w.x_max, w.y_min, w.y_max) for w in layout.walls]
+        self._wall_boxes = np.array(boxes, dtype=float).reshape(-1, 4).T[:, None, :].copy()
         x, y, heading = layout.start_pose
-        self.body = pymunk.Body(ROBOT_MASS_G, pymunk.moment_for_circle(ROBOT_MASS_G, 0, 35.0))
+        moment = pymunk.moment_for_circle(ROBOT_MASS_G, 0, ROBOT_RADIUS_MM)
+        self.body = pymunk.Body(ROBOT_MASS_G, moment)
         self.body.position = (x, y)
         self.body.angle = heading
         robot_shape = pymunk.Circle(self.body, ROBOT_RADIUS_MM)
