@@ -78,6 +78,10 @@ class VirtualRobot:
     ``baud`` emulates the line's byte rate (None: instant replies). ``banner`` is printed
     before the first reply, as a robot powered up just as the client connected.
 
+    For tests, from the same process: :meth:`inject` sets :class:`Faults`; :attr:`requests`
+    logs every request line and :attr:`last_speed_command` the last ``D``; :meth:`wait_for`
+    waits for a condition on them (the robot answers in its own thread).
+
     >>> from psl_gym.envs.hardware.stub_world import StubWorld
     >>> with VirtualRobot(StubWorld()) as robot:
     ...     robot.port.startswith("/dev/")
