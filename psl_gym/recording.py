@@ -40,7 +40,7 @@ def make_env(env_id: str, **env_kwargs: Any) -> Any:
         return gym.make(env_id, **env_kwargs)
     except gym.error.Error as exc:
         raise InputError(f"unknown env id {env_id!r} ({exc})") from None
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise InputError(f"{env_id} does not take env kwargs {env_kwargs!r}: {exc}") from None
 
 

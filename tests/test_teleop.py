@@ -12,9 +12,14 @@ from psl_gym.teleop import COMMANDS, KEY_COMMANDS, TeleopSession
 pygame = pytest.importorskip("pygame", reason="pygame is not installed")
 
 
+_POSTED: list = []  # pygame 2.6 may reuse a posted Event's memory once nothing refers to it
+
+
 def press(*keys):
     for key in keys:
-        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key))
+        event = pygame.event.Event(pygame.KEYDOWN, key=key)
+        _POSTED.append(event)
+        pygame.event.post(event)
 
 
 @pytest.fixture()
