@@ -43,7 +43,18 @@ class TaskStatus(NamedTuple):
 
 
 class KheperaEnv(gym.Env):
-    """The base of the Khepera II task envs; the task subclasses carry the manuals."""
+    """The base of the Khepera II task envs; the task subclasses carry the manuals.
+
+    Privileged state for scripted teachers, evaluation and plots (``env.unwrapped``):
+
+    - ``world``: the :class:`~psl_gym.envs.world.World` (true pose ``world.robot_pose``, wheel
+      speeds, ``world.carrying``, the hands' state ``world.hands.state`` / ``.job`` / ``.loads``
+      / ``.unloads`` / ``.unload_point``, floor cylinders ``world.floor_cylinders()``).
+    - ``layout``: the episode's :class:`~psl_gym.envs.world.Layout` (walls, cylinders, start
+      pose, load / unload spots and headings, turn points, route; all mm and rad).
+    - ``phase`` (also ``info["phase"]``) and ``PHASES``, the task's phase names in order;
+      ``next_waypoint``: way points passed (Tasks 2 and 4).
+    """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
     layout_name = ""  # a key of LAYOUTS
@@ -125,8 +136,8 @@ class KheperaEnv(gym.Env):
         world.advance(spaces.STAGE_DURATION_S)
         observation = world.read_proximity().astype(np.float32)
         status = self._task_update()
-        terms = self._reward_terms(status)
         self.phase = status.phase
+        terms = self._reward_terms(status)
         if self.render_mode == "human":
             self.render()
         info = self._info(status.success, command, terms)
