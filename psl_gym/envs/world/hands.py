@@ -56,6 +56,11 @@ def _beside(pose: tuple[float, float, float], lateral_mm: float) -> tuple[float,
     return (x - lateral_mm * math.sin(heading), y + lateral_mm * math.cos(heading))
 
 
+def _at_sides(pose: tuple[float, float, float]) -> list[tuple[float, float]]:
+    """Where the two hands stand while they put a cylinder on the robot."""
+    return [_beside(pose, HAND_SIDE_OFFSET_MM), _beside(pose, -HAND_SIDE_OFFSET_MM)]
+
+
 class TeacherHands:
     """Loads and unloads the robot as the layout's spots say; see the module docstring."""
 
@@ -125,21 +130,21 @@ class TeacherHands:
             self.state, self.timer_s = "placing", PLACE_S
             if self.job == "load":
                 world.lift_cylinder(world.nearest_cylinder(pose[:2]))
+                world.show_hands(_at_sides(pose))
             else:
                 self.unload_point = _beside(pose, -UNLOAD_PLACE_OFFSET_MM)
                 world.put_down_cylinder(self.unload_point)
                 beyond = UNLOAD_PLACE_OFFSET_MM + CYLINDER_RADIUS_MM + HAND_RADIUS_MM
                 world.show_hands([_beside(pose, -beyond)])  # stays by the cylinder it put down
+            return
         if self.state == "placing":
-            if self.job == "load":
-                world.show_hands(
-                    [_beside(pose, HAND_SIDE_OFFSET_MM), _beside(pose, -HAND_SIDE_OFFSET_MM)]
-                )
+            if self.job == "load":  # the hands hold the cylinder over the robot, even if it moves
+                world.show_hands(_at_sides(pose))
             self.timer_s -= dt_s
             if self.timer_s > 0.0:
                 return
             if self.job == "load":
-                world.set_carrying(True)
+                world.place_on_robot()
                 self.loads += 1
             else:
                 self.unloads += 1

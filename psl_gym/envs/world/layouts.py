@@ -117,9 +117,8 @@ def shift_polyline(points: list[Point], offsets: list[float], closed: bool) -> l
     for k in range(count):
         before = lines[k - 1] if (closed or k > 0) else None
         after = lines[k] if (closed or k < segments) else None
-        if before is None or after is None:
-            d, p = after or before
-            n = _left_normal(d)
+        if before is None or after is None:  # an open end moves with its only segment
+            n = _left_normal((after or before)[0])
             offset = offsets[0] if before is None else offsets[segments - 1]
             shifted.append((points[k][0] + n[0] * offset, points[k][1] + n[1] * offset))
             continue
@@ -164,22 +163,17 @@ def _side_walls(side: list[Point], material_sign: float, closed: bool) -> list[W
     return walls
 
 
-def _end_cap(end: Point, outward: Point, left: Point, right: Point) -> Wall:
-    """A wall closing a corridor end: ``outward`` points out of the corridor."""
+def _end_cap(outward: Point, left: Point, right: Point) -> Wall:
+    """The wall closing a corridor end between its side lines' ends; ``outward`` leaves the
+    corridor. It spans the side walls' thickness too."""
     t = WALL_THICKNESS_MM
     n = _left_normal(outward)
-    corners = []
+    xs, ys = [], []
     for base in (left, right):
         for lateral in (-t, t):
             for along in (0.0, t):
-                corners.append(
-                    (
-                        base[0] + n[0] * lateral + outward[0] * along,
-                        base[1] + n[1] * lateral + outward[1] * along,
-                    )
-                )
-    xs, ys = [c[0] for c in corners], [c[1] for c in corners]
-    del end
+                xs.append(base[0] + n[0] * lateral + outward[0] * along)
+                ys.append(base[1] + n[1] * lateral + outward[1] * along)
     return Wall(min(xs), min(ys), max(xs), max(ys))
 
 
@@ -215,8 +209,8 @@ def build_corridors(
     if not closed:
         first = _direction(centre[1], centre[0])
         last = _direction(centre[-2], centre[-1])
-        walls.append(_end_cap(centre[0], first, left[0], right[0]))
-        walls.append(_end_cap(centre[-1], last, left[-1], right[-1]))
+        walls.append(_end_cap(first, left[0], right[0]))
+        walls.append(_end_cap(last, left[-1], right[-1]))
     return Corridors(tuple(walls), middle)
 
 

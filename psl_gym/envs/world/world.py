@@ -187,7 +187,7 @@ class World:
     def _physics(self, dt_s: float) -> None:
         substeps = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
         sub_dt = dt_s / substeps  # <= 10 ms
-        if self.wheel_noise > 0.0:
+        if self.wheel_noise > 0.0:  # a new slip per chunk (<= 0.1 s)
             self.drive.set_slip(*(1.0 + self.wheel_noise * self.rng.standard_normal(2)))
         forward, turn = self.drive.advance(dt_s)  # mean motion over the chunk
         body, step, contacts = self.body, self.space.step, self._contacts
@@ -269,12 +269,9 @@ class World:
         self.space.remove(*cylinder.objects())
         cylinder.on_floor = False
 
-    def set_carrying(self, carrying: bool) -> None:
-        """Put the lifted cylinder on the robot (True) or forget the carried one (False)."""
-        if carrying:
-            self.carried = next(c for c in self.cylinders if not c.on_floor)
-        else:
-            self.carried = None
+    def place_on_robot(self) -> None:
+        """Put the lifted cylinder on the robot, which carries it from now on."""
+        self.carried = next(c for c in self.cylinders if not c.on_floor)
 
     def put_down_cylinder(self, point: tuple[float, float]) -> None:
         """Take the carried cylinder off the robot and stand it on the floor at ``point``."""
