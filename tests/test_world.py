@@ -7,7 +7,7 @@ import pytest
 
 from psl_gym.envs.world import LAYOUTS, Layout, Wall, World
 from psl_gym.envs.world import hands as hands_module
-from psl_gym.envs.world.hands import angle_difference
+from psl_gym.envs.world.hands import HAND_RADIUS_MM, angle_difference
 from psl_gym.envs.world.ir import RESIDUAL_RANGE, response
 from psl_gym.envs.world.layouts import CORRIDOR_WIDTH_MM, CYLINDER_RADIUS_MM, WALL_THICKNESS_MM
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM, WHEEL_SPACING_MM
@@ -165,8 +165,8 @@ def test_cylinders_and_hands_reflect_but_the_carried_cylinder_does_not():
     carried = open_world(carrying=True)
     assert carried.carrying and (carried.read_proximity() == carried.residual).all()
     hand = open_world()
-    hand.show_hands([(10.0, 60.0)])  # 21 mm from sensor 0 (at y = 24, hand radius 15)
-    assert hand.read_proximity()[0] == pytest.approx(response(np.array([21.0]))[0], abs=0.5)
+    hand.show_hands([(10.0, 24.0 + 20.0 + HAND_RADIUS_MM)])  # 20 mm from sensor 0
+    assert hand.read_proximity()[0] == 450
     hand.show_hands([])
     assert (hand.read_proximity() == hand.residual).all()
 
@@ -253,7 +253,7 @@ def test_loading_happens_only_when_the_robot_waits_at_the_spot():
             front.append(max(readings[2], readings[3]))
     assert world.carrying and world.hands.loads == 1 and not world.floor_cylinders()
     assert states.index("reaching") >= 4  # the reaction time: at least 0.5 s
-    assert min(side) > 300  # the side sensors see the hands while the cylinder is placed
+    assert min(side) > 600  # the side sensors see the hands while the cylinder is placed
     assert max(front) < 200  # the cylinder has left the floor in front
     assert states[-1] == "idle" and world.hand_points == []
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from psl_gym.envs.world.ir import SENSOR_POSES
 from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM, Wall
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
 
@@ -30,8 +31,11 @@ LOAD_REACH_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 60.0  # robot centre to c
 REACTION_S = (0.5, 1.5)  # the teacher does not act at once
 REACH_S = 0.5
 PLACE_S = 1.0
-HAND_RADIUS_MM = 15.0
-HAND_SIDE_OFFSET_MM = ROBOT_RADIUS_MM + 25.0  # robot centre to a hand at its side
+HAND_RADIUS_MM = 10.0  # the fingers the IR sees
+# Robot centre to a hand at its side: 13 mm off the body, 14 mm from a side sensor, which reads
+# about 780 ("close"), while the 45-degree sensors miss it: "only the side sensors" see it.
+HAND_SIDE_OFFSET_MM = ROBOT_RADIUS_MM + 13.0
+SIDE_SENSOR_AHEAD_MM = SENSOR_POSES[0][0]  # sensors 0 and 5 sit 10 mm ahead of the centre
 UNLOAD_PLACE_OFFSET_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 20.0  # to the robot's right
 
 
@@ -50,15 +54,23 @@ def circle_clear(centre: tuple[float, float], radius: float, walls: tuple[Wall, 
     return True
 
 
-def _beside(pose: tuple[float, float, float], lateral_mm: float) -> tuple[float, float]:
-    """The point ``lateral_mm`` to the left (negative: right) of the robot centre."""
+def _beside(
+    pose: tuple[float, float, float], lateral_mm: float, forward_mm: float = 0.0
+) -> tuple[float, float]:
+    """The point ``lateral_mm`` to the left (negative: right) of the robot centre, and
+    ``forward_mm`` ahead of it."""
     x, y, heading = pose
-    return (x - lateral_mm * math.sin(heading), y + lateral_mm * math.cos(heading))
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    return (
+        x + forward_mm * cos_h - lateral_mm * sin_h,
+        y + forward_mm * sin_h + lateral_mm * cos_h,
+    )
 
 
 def _at_sides(pose: tuple[float, float, float]) -> list[tuple[float, float]]:
     """Where the two hands stand while they put a cylinder on the robot."""
-    return [_beside(pose, HAND_SIDE_OFFSET_MM), _beside(pose, -HAND_SIDE_OFFSET_MM)]
+    ahead = SIDE_SENSOR_AHEAD_MM
+    return [_beside(pose, HAND_SIDE_OFFSET_MM, ahead), _beside(pose, -HAND_SIDE_OFFSET_MM, ahead)]
 
 
 class TeacherHands:
@@ -116,7 +128,7 @@ class TeacherHands:
                     near = world.nearest_cylinder(pose[:2])
                     world.show_hands([world.cylinder_position(near)])
                 else:
-                    world.show_hands([_beside(pose, -HAND_SIDE_OFFSET_MM)])
+                    world.show_hands([_beside(pose, -HAND_SIDE_OFFSET_MM, SIDE_SENSOR_AHEAD_MM)])
             return
         pose = world.robot_pose
         if self.state == "reaching":
