@@ -9,7 +9,12 @@ from psl_gym.envs.world import LAYOUTS, Layout, Wall, World
 from psl_gym.envs.world import hands as hands_module
 from psl_gym.envs.world.hands import HAND_RADIUS_MM, angle_difference
 from psl_gym.envs.world.ir import RESIDUAL_RANGE, response
-from psl_gym.envs.world.layouts import CORRIDOR_WIDTH_MM, CYLINDER_RADIUS_MM, WALL_THICKNESS_MM
+from psl_gym.envs.world.layouts import (
+    CORRIDOR_WIDTH_MM,
+    CYLINDER_RADIUS_MM,
+    WALL_JITTER_MM,
+    WALL_THICKNESS_MM,
+)
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM, WHEEL_SPACING_MM
 
 
@@ -210,21 +215,21 @@ def test_layouts_vary_with_the_seed_and_not_without_one(name):
     assert varied[0].walls != varied[1].walls and varied[0].start_pose != varied[1].start_pose
 
 
-def test_nominal_corridor_is_a_robot_plus_5_cm_wide():
+def test_nominal_corridor_is_a_robot_plus_4_cm_wide():
     layout = LAYOUTS["load"](None)
     left = min(w.x_max for w in layout.walls if w.x_max <= 0)
     right = max(w.x_min for w in layout.walls if w.x_min >= 0)
-    assert right - left == CORRIDOR_WIDTH_MM
+    assert right - left == CORRIDOR_WIDTH_MM == 2 * ROBOT_RADIUS_MM + 40.0
     assert all(min(w.x_max - w.x_min, w.y_max - w.y_min) == WALL_THICKNESS_MM for w in layout.walls)
 
 
-def test_varied_corridors_stay_between_104_and_136_mm():
+def test_varied_corridors_stay_within_the_wall_jitter():
     for seed in range(20):
         layout = LAYOUTS["load"](np.random.default_rng(seed))
         x = layout.start_pose[0]
         left = max(w.x_max for w in layout.walls if w.x_max < x)
         right = min(w.x_min for w in layout.walls if w.x_min > x)
-        assert 104.0 <= right - left <= 136.0
+        assert abs(right - left - CORRIDOR_WIDTH_MM) <= 2 * WALL_JITTER_MM
 
 
 # --- the teacher's hands --------------------------------------------------------------------------

@@ -9,7 +9,7 @@ class KheperaDeliveryEnv(KheperaEnv):
     """Task 4, delivery: Tasks 1-3 composed along the route of the paper's Fig. 1.
 
     ## Description
-    A simulated Khepera II (Ø 70 mm) starts at the bottom of corridor A (about 12 cm wide,
+    A simulated Khepera II (Ø 70 mm) starts at the bottom of corridor A (about 11 cm wide,
     running north) and drives up to the wooden cylinder (Ø 50 mm) at the loading position
     (``layout.load_spot``). The teacher's hands load it as in ``KheperaLoad-v0`` (0.5-1.5 s
     reaction time, 0.5 s reach, 1 s with hands at the robot's sides). The robot turns around,

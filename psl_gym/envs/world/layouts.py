@@ -27,13 +27,15 @@ import numpy as np
 
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
 
-CORRIDOR_WIDTH_MM = 120.0  # a robot (70 mm) plus 5 cm: the side sensors see both walls
+# A robot (70 mm) plus 4 cm: a centred robot's side sensors are 31 mm from the walls and read
+# about 265, well clear of the far readings (the residual, <= 150).
+CORRIDOR_WIDTH_MM = 110.0
 WALL_THICKNESS_MM = 20.0
 CYLINDER_RADIUS_MM = 25.0  # ASSUMPTION: a wooden block of 5 cm diameter (the paper shows no size)
 # Robot centre to cylinder centre when stopped for loading: a 25 mm gap between robot and cylinder
 # (the front sensors read about 300 there).
 LOAD_STANDOFF_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 25.0
-WALL_JITTER_MM = 8.0  # each wall moves up to this far sideways (corridors 104-136 mm wide)
+WALL_JITTER_MM = 8.0  # each wall moves up to this far sideways (corridors 94-126 mm wide)
 SEGMENT_JITTER_MM = 30.0  # each corridor segment moves up to this far sideways
 CYLINDER_JITTER_MM = 30.0  # along the corridor
 START_JITTER_MM = 40.0  # along the corridor; sideways a quarter of it
