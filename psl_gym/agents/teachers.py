@@ -1,0 +1,428 @@
+"""Scripted teachers for Tasks 1-4: a person at the robot's keyboard, played by a program.
+
+A teacher latches one of the keyboard commands of :mod:`psl_gym.teleop` (forward, slow, turn
+left / right, spin left / right, back, stop), as a person driving the robot would, and changes it
+the way a person does:
+
+- *What it sees through the robot*: along a corridor it steers on the IR readings thresholded
+  exactly as the PSL agent's encoder thresholds them (the side with the higher level is the
+  nearer wall: steer away from it), and it stops in front of the cylinder or the corner wall when
+  the front sensors read "medium". The same sensor situation thus gets the same command, which is
+  what PSL can learn.
+- *What it sees with its eyes* (the env's privileged state, ``env.unwrapped``): where to slow
+  down, where a corner's turn starts and ends, when the hands have finished loading or unloading,
+  when a spin has come round and how far the cylinder has been pushed.
+- *When*: a new command takes effect a reaction time after the situation that calls for it
+  (``REACTION_S``, drawn per change; pose-triggered commands are anticipated by the mean
+  reaction distance, as a person lets go of a key a little early). After loading it waits one to
+  two seconds before the turn (``LOAD_PAUSE_S``, the paper's Sect. 4.1).
+- *Mistakes*: with ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
+  and then steers the wrong way along a corridor for a few stages (``MISTAKE_RATE``,
+  ``MISTAKE_S``) and then corrects it by its ordinary rules; the paper notes that such mistakes
+  help the robot recover later. ``deterministic=True`` (evaluation) makes none.
+
+Random draws (reaction times, pauses, push distances, mistakes) come from the teacher's own
+generator, seeded at each episode start from the env's ``np_random``: an episode is fully
+determined by its reset seed. Task 4 is scripted as Tasks 1-3 in a row; the turn that looks like
+the unload corner is not made easier for PSL (the paper's failure case).
+
+>>> import gymnasium as gym
+>>> env = gym.make("psl_gym:KheperaLoad-v0")
+>>> teacher = make_teacher(env)
+>>> observation, info = env.reset(seed=3)
+>>> commands = []
+>>> for stage in range(4):
+...     action, _ = teacher.predict(observation, deterministic=True)
+...     commands.append(command_name(action, env.unwrapped.max_speed))
+...     observation, reward, terminated, truncated, info = env.step(action)
+>>> commands  # it starts a reaction time after the episode begins
+['stop', 'stop', 'forward', 'forward']
+>>> env.close()
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from psl_gym.agents.encoding import CLOSE, MEDIUM, EventEncoder
+from psl_gym.envs.spaces import STAGE_DURATION_S, native_speeds
+from psl_gym.envs.world.hands import angle_difference
+from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
+from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
+from psl_gym.teleop import COMMANDS  # the keyboard's command set: the one definition
+
+REACTION_S = (0.2, 0.3)  # a person's reaction time, drawn per reaction
+REACTIONS_FROM, REACTIONS_TO = ("stop",), ("stop", "back")  # changes that are reactions
+LOAD_PAUSE_S = (1.0, 2.0)  # after loading, before the turn (the paper's "one or two seconds")
+MISTAKE_RATE = 0.01  # chance per corridor stage of a wrong steer (deterministic=False only)
+MISTAKE_S = (0.2, 0.4)  # how long a wrong steer lasts before the teacher corrects it
+RETRY_AFTER_STAGES = 5  # stopped this long with the hands idle: the stop missed the spot
+RETRY_BACK_STAGES = 6
+LINE_UP_RAD = math.radians(6.0)  # heading error the teacher corrects on the slow approach
+SLOW_DOWN_MM = 130.0  # start of the slow approach, robot centre to the stop spot
+CORNER_TURN_MM = 75.0  # start of a corner's turn: robot centre to the corner, along the heading
+TURN_DONE_RAD = math.radians(22.0)  # a corner's turn ends this short of the new heading
+SPIN_DONE_RAD = math.radians(12.0)  # a spin is let go this short of its heading (it coasts)
+OFF_COURSE_RAD = math.radians(20.0)  # along a corridor, a heading this far off is corrected
+STRAIGHT_RAD = 0.0  # steering away from a wall ends once the robot points this far away (rad)
+PUSH_MM = (90.0, 130.0)  # how far the teacher pushes the unloaded cylinder ("about 10 cm")
+BACK_AWAY_CLEAR_MM = 65.0  # robot edge to cylinder edge before turning away (the env wants 50)
+ROBOT_PLUS_CYLINDER_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM  # centre to centre, touching
+
+FRONT, LEFT, RIGHT = (2, 3), (0, 1), (4, 5)  # IR sensor indices (DESIGN.md section 4)
+Point = tuple[float, float]  # mm
+Pose = tuple[float, float, float]  # mm, mm, rad
+
+
+def command_name(action: Any, max_speed: int) -> str:
+    """The command of :data:`COMMANDS` that ``action`` is (ValueError if none)."""
+    speeds = native_speeds(action, max_speed)
+    for name, fractions in COMMANDS.items():
+        if native_speeds(fractions, max_speed) == speeds:
+            return name
+    raise ValueError(f"action {action!r} ({speeds} native units) is no teacher command")
+
+
+def _heading_to(pose: Pose, point: Point) -> float:
+    return math.atan2(point[1] - pose[1], point[0] - pose[0])
+
+
+def _ahead_mm(pose: Pose, point: Point, heading: float) -> float:
+    """How far ``point`` lies ahead of the robot centre along ``heading`` (mm)."""
+    return (point[0] - pose[0]) * math.cos(heading) + (point[1] - pose[1]) * math.sin(heading)
+
+
+class Teacher:
+    """The base of the scripted teachers: SB3's ``predict`` around :meth:`_intend`.
+
+    Subclasses write ``_intend()``: the command a person would want now, from the thresholded IR
+    (``self.levels``) and the env's privileged state. The base adds reaction times and mistakes.
+    """
+
+    def __init__(self, env: Any, encoder: EventEncoder | None = None) -> None:
+        self.env = env
+        self.base = env.unwrapped
+        self.encoder = encoder or EventEncoder()
+        self.observation_space = getattr(env, "observation_space", None)
+        self.action_space = getattr(env, "action_space", None)
+        self._world: Any = None  # the episode's world: a new one means a new episode
+        self.reset()
+
+    # ------------------------------------------------------------------ the SB3 interface
+
+    def reset(self) -> None:
+        """Forget the episode (the next ``predict`` starts a new one)."""
+        self._world = None
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, Any]:
+        """SB3's ``predict`` for the teacher's one env; ``observation`` is ``(8,)`` or ``(1, 8)``.
+
+        ``deterministic=False`` lets the teacher make its occasional mistakes.
+        """
+        readings = np.asarray(observation, dtype=np.float64)
+        if readings.shape not in ((8,), (1, 8)):
+            raise ValueError(f"a teacher drives one env: observation shape {readings.shape}")
+        starting = episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0])
+        if starting or self._world is None or self._world is not self.base.world:
+            self._begin_episode()
+        self.levels = self.encoder.observation_levels(readings.reshape(8))
+        self.stage += 1
+        command = self._next_command(deterministic)
+        action = np.asarray(COMMANDS[command], dtype=np.float32)
+        return (action.reshape(1, 2) if readings.ndim == 2 else action), state
+
+    # ------------------------------------------------------------------ timing and mistakes
+
+    def _begin_episode(self) -> None:
+        self._world = self.base.world
+        if self._world is None:
+            raise RuntimeError("reset the env before asking the teacher for an action")
+        self.rng = np.random.default_rng(int(self.base.np_random.integers(2**63)))
+        self.stage = 0
+        self.command = "stop"  # what the robot is doing (the latched key)
+        self._pending_at: int | None = None  # stage at which a noticed change takes effect
+        self._mistake_until = -1
+        self.stopped_idle, self.retry_until = 0, -1  # for _approach_stop
+        self._task_begin()
+
+    def _reaction_stages(self, old: str, new: str) -> int:
+        """Starting after a wait and stopping for what the robot meets are reactions; steering
+        and letting go of a spin the teacher watches and anticipates."""
+        if old in REACTIONS_FROM or new in REACTIONS_TO:
+            return max(1, round(self.rng.uniform(*REACTION_S) / STAGE_DURATION_S))
+        return 1
+
+    def _next_command(self, deterministic: bool) -> str:
+        """The latched command after this stage: a change the teacher notices takes effect a
+        reaction time later, as whatever the situation wants by then."""
+        self._steering = False
+        wanted = self._intend()
+        if self.stage <= self._mistake_until:
+            return self.command
+        if not deterministic and self._steering and self.rng.random() < MISTAKE_RATE:
+            self.command = "turn left" if self.rng.random() < 0.5 else "turn right"
+            stages = max(1, round(self.rng.uniform(*MISTAKE_S) / STAGE_DURATION_S))
+            self._mistake_until, self._pending_at = self.stage + stages - 1, None
+            return self.command
+        if self._pending_at is None and wanted != self.command:
+            self._pending_at = self.stage + self._reaction_stages(self.command, wanted) - 1
+        if self._pending_at is not None and self.stage >= self._pending_at:
+            self.command, self._pending_at = wanted, None
+        return self.command
+
+    # ------------------------------------------------------------------ shared skills
+
+    def _task_begin(self) -> None:
+        """Set up the task's own plan at an episode's start."""
+
+    def _intend(self) -> str:
+        raise NotImplementedError
+
+    @property
+    def pose(self) -> Pose:
+        return self.base.world.robot_pose
+
+    def _side_levels(self) -> tuple[int, int]:
+        levels = self.levels
+        return max(int(levels[i]) for i in LEFT), max(int(levels[i]) for i in RIGHT)
+
+    def _front_level(self) -> int:
+        return max(int(self.levels[i]) for i in FRONT)
+
+    def _follow(self, heading: float, speed: str = "forward") -> str:
+        """Drive along a corridor that runs ``heading``: steer away from the nearer wall.
+
+        The rule reads the thresholded IR; a person also sees the robot's heading: it stops
+        steering away once the robot points away from the wall (``STRAIGHT_RAD``) and steers a
+        robot pointing far off the corridor's direction back (``OFF_COURSE_RAD``).
+        """
+        self._steering = True
+        error = angle_difference(self.pose[2], heading)  # > 0: pointing left of the corridor
+        left, right = self._side_levels()
+        if abs(error) > OFF_COURSE_RAD:
+            return "turn right" if error > 0 else "turn left"
+        if left > right and left >= MEDIUM and error > -STRAIGHT_RAD:
+            return "turn right"
+        if right > left and right >= MEDIUM and error < STRAIGHT_RAD:
+            return "turn left"
+        if left == right == CLOSE:
+            return "slow"
+        return speed
+
+    def _spin_towards(self, heading: float, clockwise: bool | None = None) -> str | None:
+        """Spin until the heading is within ``SPIN_DONE_RAD`` of ``heading``; None when there."""
+        error = angle_difference(heading, self.pose[2])  # > 0: turn left (anticlockwise)
+        if abs(error) <= SPIN_DONE_RAD:
+            return None
+        if clockwise is None or abs(error) < math.radians(90.0):
+            clockwise = error < 0
+        return "spin right" if clockwise else "spin left"
+
+    def _approach_stop(self, spot: Point, heading: float) -> str:
+        """Drive along the corridor to ``spot``: slow and lined up near it, stop when the front
+        reads medium. Stopped where the hands do not come, back up a little and try again."""
+        if self.stage < self.retry_until:
+            return "back"
+        if self._front_level() >= MEDIUM or _ahead_mm(self.pose, spot, heading) < -30.0:
+            if self.base.world.drive.stopped and self.base.world.hands.state == "idle":
+                self.stopped_idle += 1
+                if self.stopped_idle > RETRY_AFTER_STAGES:  # the hands do not come: try again
+                    self.stopped_idle = 0
+                    self.retry_until = self.stage + RETRY_BACK_STAGES
+                    return "back"
+            return "stop"
+        self.stopped_idle = 0
+        if math.dist(self.pose[:2], spot) >= SLOW_DOWN_MM:
+            return self._follow(heading)
+        error = angle_difference(self.pose[2], heading)
+        if abs(error) > LINE_UP_RAD:  # lining up for the stop, by eye
+            return "turn right" if error > 0 else "turn left"
+        return "slow"
+
+    # Loading (Tasks 1 and 4): after the hands have put the cylinder on the robot.
+    def _loading_begin(self) -> None:
+        self.pause_stages = round(self.rng.uniform(*LOAD_PAUSE_S) / STAGE_DURATION_S)
+        self.loaded_at: int | None = None
+        self.turned = False
+
+    def _turn_after_loading(self) -> str | None:
+        """Wait one to two seconds, then spin round to the way back; None once turned."""
+        if self.turned:
+            return None
+        if self.loaded_at is None:
+            self.loaded_at = self.stage
+        if self.stage - self.loaded_at < self.pause_stages:
+            return "stop"
+        spin = self._spin_towards(self.base.layout.load_heading + math.pi, clockwise=False)
+        self.turned = spin is None
+        return spin
+
+    # Corridors with corners (Tasks 2 and 4).
+    def _route_begin(self, points: list[Point]) -> None:
+        self.legs = _legs(points)
+        self.leg = 0
+        self.turning = False
+
+    def _drive_route(self) -> str | None:
+        """Follow each leg's corridor and turn at its corner; None after the last leg."""
+        while self.leg < len(self.legs):
+            corner, heading_in, heading_out = self.legs[self.leg]
+            if heading_out is None:  # the last leg has no corner to turn at
+                return None
+            if not self.turning and _ahead_mm(self.pose, corner, heading_in) > CORNER_TURN_MM:
+                return self._follow(heading_in)
+            self.turning = True
+            error = angle_difference(heading_out, self.pose[2])
+            if abs(error) > TURN_DONE_RAD:
+                return "turn left" if error > 0 else "turn right"
+            self.turning = False
+            self.leg += 1
+        return None
+
+    # Unloading (Tasks 3 and 4): after the hands have put the cylinder down.
+    def _unloading_begin(self) -> None:
+        self.push_mm = float(self.rng.uniform(*PUSH_MM))
+        self.unload_step = "face"
+
+    def _unloaded_cylinder(self) -> Point:
+        world = self.base.world
+        return world.cylinder_position(world.nearest_cylinder(world.hands.unload_point))
+
+    def _unload(self) -> str | None:
+        """Face the unloaded cylinder, push it, back away; None once backed away."""
+        cylinder = self._unloaded_cylinder()
+        if self.unload_step == "face":
+            spin = self._spin_towards(_heading_to(self.pose, cylinder))
+            if spin is not None:
+                return spin
+            self.unload_step = "push"
+        if self.unload_step == "push":
+            if math.dist(cylinder, self.base.world.hands.unload_point) < self.push_mm:
+                return "slow"
+            self.unload_step = "back"
+        gap = math.dist(self.pose[:2], cylinder) - ROBOT_PLUS_CYLINDER_MM
+        if self.unload_step == "back" and gap < BACK_AWAY_CLEAR_MM:
+            return "back"
+        self.unload_step = "done"
+        return None
+
+
+def _legs(
+    points: list[Point],
+) -> list[tuple[Point, float, float | None]]:
+    """Per way point after the first: (the point, heading of the leg to it, heading of the next
+    leg or None at the last)."""
+    pairs = zip(points[:-1], points[1:], strict=True)
+    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in pairs]
+    return [
+        (point, headings[index], headings[index + 1] if index + 1 < len(headings) else None)
+        for index, point in enumerate(points[1:])
+    ]
+
+
+class LoadTeacher(Teacher):
+    """Task 1: up the corridor, stop at the cylinder, wait, pause, spin round, drive back."""
+
+    def _task_begin(self) -> None:
+        self._loading_begin()
+
+    def _intend(self) -> str:
+        layout, world = self.base.layout, self.base.world
+        if world.hands.state != "idle":
+            return "stop"
+        if not world.carrying:
+            return self._approach_stop(layout.load_spot, layout.load_heading)
+        return self._turn_after_loading() or self._follow(layout.load_heading + math.pi)
+
+
+class CorridorTeacher(Teacher):
+    """Task 2: follow the corridors and take each corner of ``layout.route`` in turn."""
+
+    def _task_begin(self) -> None:
+        layout = self.base.layout
+        self._route_begin([layout.start_pose[:2], *layout.route])
+
+    def _intend(self) -> str:
+        return self._drive_route() or self._follow(self.legs[-1][1])
+
+
+class UnloadTeacher(Teacher):
+    """Task 3: to the corner, wait for the hands, face the cylinder, push it, back away, turn."""
+
+    def _task_begin(self) -> None:
+        self._unloading_begin()
+
+    def _intend(self) -> str:
+        layout, world = self.base.layout, self.base.world
+        if world.hands.state != "idle":
+            return "stop"
+        if world.hands.unloads == 0:
+            return self._approach_stop(layout.unload_spot, layout.unload_heading)
+        after = self._unload()
+        if after is not None:
+            return after
+        away = _heading_to(self.pose, self._unloaded_cylinder()) + math.pi  # another object
+        return self._spin_towards(away, clockwise=True) or "stop"
+
+
+class DeliveryTeacher(Teacher):
+    """Task 4: Task 1's loading, the corridors to the unload corner, Task 3's unloading."""
+
+    def _task_begin(self) -> None:
+        layout = self.base.layout
+        self._loading_begin()
+        # From the load spot: down A, left into B at A's bottom, right into C at the turn, and
+        # on to the unload corner, where the approach to the stop takes over.
+        self._route_begin([layout.load_spot, *layout.turn_points, layout.unload_spot])
+        self.legs[-1] = (*self.legs[-1][:2], None)
+        self._unloading_begin()
+
+    def _intend(self) -> str:
+        layout, world = self.base.layout, self.base.world
+        if world.hands.state != "idle":
+            return "stop"
+        if world.hands.loads == 0:
+            return self._approach_stop(layout.load_spot, layout.load_heading)
+        if world.hands.unloads == 0:
+            turning = self._turn_after_loading()
+            if turning is not None:
+                return turning
+            if self.leg < len(self.legs) - 1:
+                return self._drive_route() or "stop"
+            return self._approach_stop(layout.unload_spot, layout.unload_heading)
+        return self._unload() or "stop"
+
+
+TEACHERS: dict[str, type[Teacher]] = {
+    "load": LoadTeacher,
+    "corridor": CorridorTeacher,
+    "unload": UnloadTeacher,
+    "delivery": DeliveryTeacher,
+}
+
+
+def make_teacher(env: Any, encoder: EventEncoder | None = None) -> Teacher:
+    """The scripted teacher of ``env``'s task (a psl-gym Khepera env, possibly wrapped).
+
+    ``encoder``: the IR thresholds the teacher steers by (the PSL agent's defaults otherwise).
+    """
+    layout_name = getattr(env.unwrapped, "layout_name", None)
+    if layout_name not in TEACHERS:
+        spec = getattr(env, "spec", None)
+        raise ValueError(
+            f"no scripted teacher for {spec.id if spec else type(env.unwrapped).__name__}: "
+            f"teachers exist for the Khepera tasks {sorted(TEACHERS)}"
+        )
+    return TEACHERS[layout_name](env, encoder)
+
+
+__all__ = ["COMMANDS", "TEACHERS", "Teacher", "command_name", "make_teacher"]

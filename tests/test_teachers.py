@@ -1,0 +1,96 @@
+"""The scripted teachers: they complete every task, deterministically, with keyboard commands."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import psl_gym  # noqa: F401  (registers the envs)
+from psl_gym.agents.teachers import LOAD_PAUSE_S, command_name, make_teacher
+from psl_gym.envs.spaces import native_speeds
+from psl_gym.evaluation import evaluate_policy_on_env
+from psl_gym.recording import run_episode
+from psl_gym.teleop import COMMANDS
+
+TASKS = ["KheperaLoad-v0", "KheperaCorridor-v0", "KheperaUnload-v0", "KheperaDelivery-v0"]
+
+
+@pytest.mark.parametrize("env_id", TASKS)
+def test_the_teacher_completes_the_task_on_unseen_layouts(env_id):
+    report = evaluate_policy_on_env(env_id, "teacher", episodes=3, seed=500)
+    assert report["success_rate"] == 1.0
+    assert report["stuck_episodes"] == 0
+
+
+@pytest.mark.parametrize("env_id", TASKS)
+def test_recording_mode_with_mistakes_still_completes_the_task(env_id):
+    env = gym.make(env_id)
+    teacher = make_teacher(env)
+    for seed in (7, 8):
+        episode = run_episode(env, teacher, seed=seed, deterministic=False)
+        assert any(info["is_success"] for info in episode.infos), (env_id, seed)
+    env.close()
+
+
+def _commands(env_id, seed, deterministic=False, max_speed=20):
+    env = gym.make(env_id, max_speed=max_speed)
+    episode = run_episode(env, make_teacher(env), seed=seed, deterministic=deterministic)
+    env.close()
+    return [native_speeds(action, max_speed) for action in episode.actions]
+
+
+def test_the_same_seed_gives_the_same_demonstration_and_another_seed_another():
+    first = _commands("KheperaCorridor-v0", seed=3)
+    assert first == _commands("KheperaCorridor-v0", seed=3)
+    assert first != _commands("KheperaCorridor-v0", seed=4)
+
+
+def test_mistakes_happen_only_when_not_deterministic():
+    # Over a few lap-long corridor episodes a 1 % per-stage mistake rate shows up somewhere.
+    differs = [
+        _commands("KheperaCorridor-v0", seed, deterministic=True)
+        != _commands("KheperaCorridor-v0", seed, deterministic=False)
+        for seed in range(3)
+    ]
+    assert any(differs)
+
+
+@pytest.mark.parametrize("max_speed", [20, 10])
+def test_the_teacher_only_sends_the_keyboard_commands(max_speed):
+    allowed = {native_speeds(fractions, max_speed) for fractions in COMMANDS.values()}
+    used = set(_commands("KheperaDelivery-v0", seed=1, max_speed=max_speed))
+    assert used <= allowed
+    assert {native_speeds(COMMANDS[name], max_speed) for name in ("forward", "stop")} <= used
+
+
+def test_the_teacher_pauses_one_to_two_seconds_after_loading_and_reacts_late_at_the_start():
+    env = gym.make("KheperaLoad-v0")
+    episode = run_episode(env, make_teacher(env), seed=11, deterministic=True)
+    env.close()
+    names = [command_name(action, 20) for action in episode.actions]
+    assert names[0] == "stop" and names.index("forward") >= 2  # a reaction time of >= 0.2 s
+    loaded = next(k for k, info in enumerate(episode.infos) if info["carrying"])
+    spin = next(k for k in range(loaded, len(names)) if names[k].startswith("spin"))
+    assert set(names[loaded:spin]) == {"stop"}
+    assert LOAD_PAUSE_S[0] * 10 <= spin - loaded <= LOAD_PAUSE_S[1] * 10 + 4
+
+
+def test_predict_takes_one_env_batched_or_not():
+    env = gym.make("KheperaUnload-v0")
+    teacher = make_teacher(env)
+    observation, _ = env.reset(seed=0)
+    action, state = teacher.predict(observation[None, :], state="kept", episode_start=[True])
+    assert action.shape == (1, 2) and action.dtype == np.float32 and state == "kept"
+    assert teacher.predict(observation)[0].shape == (2,)
+    with pytest.raises(ValueError, match="one env"):
+        teacher.predict(np.stack([observation, observation]))
+    env.close()
+
+
+def test_a_teacher_needs_a_khepera_task_and_a_reset_env():
+    with pytest.raises(ValueError, match="no scripted teacher for CartPole-v1"):
+        make_teacher(gym.make("CartPole-v1"))
+    env = gym.make("KheperaLoad-v0")
+    with pytest.raises(RuntimeError, match="reset the env"):
+        make_teacher(env).predict(np.zeros(8))
+    with pytest.raises(ValueError, match="no teacher command"):
+        command_name([0.3, 0.9], 20)
