@@ -1,9 +1,10 @@
 """Steps per second of every simulated Khepera env through ``gym.make``, random actions, no render.
 
 CartPole-v1 runs in the same process as the yardstick, so the ratios mean something on any
-machine. Target (issue 3): >= 5 000 steps/s per env on the project's 2-core machine.
+machine; each figure is the best of ``--repeat`` runs, as other processes share the cores.
+Target (issue 3): >= 5 000 steps/s per env on the project's 2-core machine (aim: 10 000).
 
-    python scripts/bench_envs.py [--steps 20000] [--seed 0]
+    python scripts/bench_envs.py [--steps 20000] [--repeat 3] [--seed 0]
 """
 
 from __future__ import annotations
@@ -39,13 +40,18 @@ def steps_per_second(env_id: str, steps: int, seed: int) -> tuple[float, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000, help="steps per env")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per env; the best counts")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    baseline, _ = steps_per_second("CartPole-v1", args.steps, args.seed)
+
+    def best(env_id: str) -> tuple[float, int]:
+        return max(steps_per_second(env_id, args.steps, args.seed) for _ in range(args.repeat))
+
+    baseline, _ = best("CartPole-v1")
     print(f"{'env':<22} {'steps/s':>9} {'x CartPole':>10} {'episodes':>8}")
     print(f"{'CartPole-v1':<22} {baseline:>9.0f} {1.0:>10.3f} {'':>8}")
     for env_id in SIM_IDS:
-        rate, episodes = steps_per_second(env_id, args.steps, args.seed)
+        rate, episodes = best(env_id)
         print(f"{env_id:<22} {rate:>9.0f} {rate / baseline:>10.3f} {episodes:>8}")
 
 
