@@ -1,0 +1,130 @@
+"""Behaviour cloning: an SB3 policy network fitted to the demonstrated commands.
+
+Written here rather than taken from the ``imitation`` library, whose releases pin gymnasium 0.29
+and SB3 2.2 (psl-gym runs gymnasium 1.x and SB3 2.4+); BC itself is a few lines of supervised
+learning: maximise the log-likelihood of the demonstrated action (plus a small entropy bonus, as
+``imitation``'s BC does) with Adam on minibatches.
+
+The action is a choice among the native speed pairs the demonstrations used (a Discrete action
+of ``ActorCriticPolicy``), as PSL's action events are: a teacher at a keyboard sends a few
+integer commands, and a Gaussian fitted to them would blur "turn" and "go" into "half turn".
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from psl_gym.agents.baselines import (
+    HISTORY_STAGES,
+    BaselineAgent,
+    StageFeatures,
+    make_policy_network,
+    torch_threads,
+)
+from psl_gym.envs.spaces import native_speeds, normalized_action
+from psl_gym.recording import InputError, load_demonstrations
+
+GRADIENT_STEPS = 4000
+BATCH_SIZE = 256
+LEARNING_RATE = 1e-3
+ENTROPY_WEIGHT = 1e-3  # imitation's BC default
+
+
+def demonstration_arrays(
+    demos: Any, features: StageFeatures
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
+    """Inputs ``(N, features.size)``, command indices ``(N,)`` and the commands, over every
+    stage of every episode (the input at stage t sees readings up to t and actions up to t-1)."""
+    speeds_per_episode = [
+        [native_speeds(action, speed) for action in episode.actions]
+        for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
+    ]
+    commands = sorted({pair for speeds in speeds_per_episode for pair in speeds})
+    index = {pair: i for i, pair in enumerate(commands)}
+    inputs, targets = [], []
+    for episode, speeds in zip(demos.episodes, speeds_per_episode, strict=True):
+        if not speeds:
+            continue
+        sent = np.stack([normalized_action(pair, demos.max_speed) for pair in speeds])
+        previous = np.concatenate([np.zeros((1, 2), np.float32), sent[:-1]])
+        inputs.append(features.episode(np.asarray(episode.observations)[: len(speeds)], previous))
+        targets.append(np.array([index[pair] for pair in speeds], dtype=np.int64))
+    if not inputs:
+        raise InputError("the demonstrations have no steps to learn from")
+    return np.concatenate(inputs), np.concatenate(targets), commands
+
+
+def train_bc(
+    dataset_ids: Sequence[str],
+    out: str | os.PathLike,
+    *,
+    seed: int = 0,
+    history: int = HISTORY_STAGES,
+    gradient_steps: int = GRADIENT_STEPS,
+    batch_size: int = BATCH_SIZE,
+    learning_rate: float = LEARNING_RATE,
+) -> BaselineAgent:
+    """Fit a BC policy to every episode of the Minari datasets, save it to ``out``, return it.
+
+    ``agent.training`` records the datasets, episodes, samples, steps, loss, the accuracy on the
+    training stages and the seconds taken (dataset reading included).
+    """
+    for name, value in (("gradient_steps", gradient_steps), ("batch_size", batch_size)):
+        if not isinstance(value, int) or value < 1:
+            raise InputError(f"{name} must be a whole number >= 1, got {value!r}")
+    try:
+        features = StageFeatures(history)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    started = time.perf_counter()
+    demos = load_demonstrations(dataset_ids)
+    inputs, targets, commands = demonstration_arrays(demos, features)
+    rng = np.random.default_rng(seed)
+    with torch_threads():
+        torch.manual_seed(seed)
+        policy = make_policy_network(features, commands)
+        optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+        inputs_t, targets_t = torch.as_tensor(inputs), torch.as_tensor(targets)
+        policy.set_training_mode(True)
+        for _ in range(gradient_steps):
+            batch = torch.as_tensor(rng.integers(0, len(inputs), size=batch_size))
+            distribution = policy.get_distribution(inputs_t[batch])
+            log_likelihood = distribution.log_prob(targets_t[batch]).mean()
+            loss = -log_likelihood - ENTROPY_WEIGHT * distribution.entropy().mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        policy.set_training_mode(False)
+        with torch.no_grad():
+            distribution = policy.get_distribution(inputs_t)
+            accuracy = float((distribution.mode() == targets_t).float().mean())
+            final_loss = float(-distribution.log_prob(targets_t).mean())
+    training = {
+        "datasets": list(dataset_ids),
+        "env_ids": demos.env_ids,
+        "episodes": len(demos.episodes),
+        "samples": len(inputs),
+        "gradient_steps": gradient_steps,
+        "batch_size": batch_size,
+        "learning_rate": learning_rate,
+        "seed": seed,
+        "final_loss": final_loss,
+        "training_accuracy": accuracy,
+        "seconds": time.perf_counter() - started,
+    }
+    agent = BaselineAgent(
+        "bc",
+        policy,
+        features=features,
+        commands=commands,
+        max_speed=demos.max_speed,
+        training=training,
+    )
+    agent.save(out)
+    return agent

@@ -1,0 +1,136 @@
+"""PPO on the env's own reward, over the same stage inputs as behaviour cloning.
+
+The policy sees ``StageFeatures`` (a ``gymnasium.Wrapper`` builds them from the env's readings
+and the speeds it actually sent) and outputs the normalized wheel speeds, like any psl-gym
+policy. It learns from the reward only (``info["reward_terms"]``: progress, approach to the
+phase's goal, success, failure, collisions, time), not from demonstrations.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from psl_gym.agents.baselines import (
+    HISTORY_STAGES,
+    NET_ARCH,
+    BaselineAgent,
+    StageFeatures,
+    torch_threads,
+)
+from psl_gym.envs.spaces import action_space, native_speeds, normalized_action, observation_space
+from psl_gym.recording import InputError, make_env
+
+N_ENVS = 4
+N_STEPS = 256  # per env and rollout: 1024 env steps per update
+BATCH_SIZE = 256
+N_EPOCHS = 5
+
+
+class StageFeatureWrapper(gym.Wrapper):
+    """Observations become ``StageFeatures`` of the readings and the speeds sent (as the
+    baseline agent builds them when it drives)."""
+
+    def __init__(self, env: gym.Env, features: StageFeatures) -> None:
+        super().__init__(env)
+        self.features = features
+        self.observation_space = features.space()
+        self.max_speed = int(env.unwrapped.max_speed)
+        self._stages = features.empty(1)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
+        observation, info = self.env.reset(**kwargs)
+        self._stages = self.features.push(
+            self.features.empty(1), observation[None], np.zeros((1, 2))
+        )
+        return self.features.flatten(self._stages)[0], info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        sent = normalized_action(native_speeds(action, self.max_speed), self.max_speed)
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self._stages = self.features.push(self._stages, observation[None], sent[None])
+        return self.features.flatten(self._stages)[0], reward, terminated, truncated, info
+
+
+def train_ppo(
+    env_id: str,
+    out: str | os.PathLike,
+    *,
+    timesteps: int,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    history: int = HISTORY_STAGES,
+    n_envs: int = N_ENVS,
+) -> BaselineAgent:
+    """Train PPO for ``timesteps`` env steps on ``env_id``, save it to ``out``, return it.
+
+    ``agent.training`` records the env, its kwargs, the steps, the episodes finished, the
+    success rate of the last 100 training episodes and the seconds taken.
+    """
+    if not isinstance(timesteps, int) or timesteps < 1:
+        raise InputError(f"--timesteps must be a whole number >= 1, got {timesteps!r}")
+    try:
+        features = StageFeatures(history)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    env_kwargs = dict(env_kwargs or {})
+    probe = make_env(env_id, **env_kwargs)  # InputError for an unknown id or bad kwargs
+    max_speed = int(getattr(probe.unwrapped, "max_speed", 0))
+    spaces_fit = probe.observation_space == observation_space() and (
+        probe.action_space == action_space()
+    )
+    probe.close()
+    if not spaces_fit or not max_speed:
+        raise InputError(f"{env_id} is not a Khepera env (other spaces or no max_speed)")
+
+    def make_one() -> gym.Env:
+        return Monitor(StageFeatureWrapper(make_env(env_id, **env_kwargs), features))
+
+    started = time.perf_counter()
+    with torch_threads():
+        torch.manual_seed(seed)
+        envs = DummyVecEnv([make_one] * n_envs)
+        model = PPO(
+            "MlpPolicy",
+            envs,
+            n_steps=N_STEPS,
+            batch_size=BATCH_SIZE,
+            n_epochs=N_EPOCHS,
+            policy_kwargs={"net_arch": list(NET_ARCH)},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+        model.learn(total_timesteps=timesteps)
+        successes = [bool(success) for success in model.ep_success_buffer or ()]
+        episodes = sum(len(env.get_episode_lengths()) for env in envs.envs)
+        envs.close()
+    training = {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "timesteps": int(model.num_timesteps),
+        "episodes": episodes,
+        "recent_success_rate": float(np.mean(successes)) if successes else None,
+        "n_envs": n_envs,
+        "seed": seed,
+        "seconds": time.perf_counter() - started,
+    }
+    agent = BaselineAgent(
+        "ppo",
+        model.policy,
+        features=features,
+        commands=None,
+        max_speed=max_speed,
+        training=training,
+    )
+    agent.save(out)
+    return agent

@@ -1,0 +1,197 @@
+"""The SB3 baselines: stage inputs, BC and PPO training, safe files, the CLI, the comparison table.
+
+A tiny stand-in env (test_recording's corridor with a wall) keeps every test to seconds.
+"""
+
+import gzip
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (fixture)
+
+from psl_gym.agents.baselines import (
+    BaselineAgent,
+    Budget,
+    StageFeatures,
+    StageMemory,
+    baseline_table,
+    load_baseline,
+    require_sb3,
+    task_name,
+    train_bc,
+    train_ppo,
+)
+from psl_gym.cli import main
+from psl_gym.fileio import FileFormatError
+from psl_gym.recording import InputError, load_dataset, make_env, record_dataset, run_episode
+
+pytest.importorskip("stable_baselines3", reason="stable-baselines3 is not installed")
+pytest.importorskip("torch", reason="torch is not installed")
+
+
+@pytest.fixture()
+def wall_dataset(datasets_path):  # noqa: F811
+    record_dataset(FAKE_ID, "wall-v0", episodes=3, seed=0, agent=DriveToWall(), progress=False)
+    return "wall-v0"
+
+
+@pytest.fixture()
+def bc_agent(wall_dataset, tmp_path):
+    return train_bc([wall_dataset], tmp_path / "bc.json.gz", seed=0, gradient_steps=400)
+
+
+def drive(features, observations, actions):
+    """The inputs the agent builds stage by stage (push after push)."""
+    stages, inputs = features.empty(1), []
+    previous = np.zeros((1, 2), np.float32)
+    for observation, action in zip(observations, actions, strict=True):
+        stages = features.push(stages, np.asarray(observation)[None], previous)
+        inputs.append(features.flatten(stages)[0])
+        previous = np.asarray(action, np.float32)[None]
+    return np.stack(inputs)
+
+
+def test_training_inputs_are_what_the_agent_sees_when_it_drives():
+    rng = np.random.default_rng(0)
+    observations = rng.uniform(0, 1023, size=(7, 8)).astype(np.float32)
+    actions = rng.uniform(-1, 1, size=(7, 2)).astype(np.float32)
+    previous = np.concatenate([np.zeros((1, 2), np.float32), actions[:-1]])
+    for history in (1, 3, 10):
+        features = StageFeatures(history)
+        np.testing.assert_allclose(
+            features.episode(observations, previous), drive(features, observations, actions)
+        )
+    with pytest.raises(ValueError, match="history"):
+        StageFeatures(0)
+
+
+def test_bc_learns_the_demonstrations_and_drives_like_them(bc_agent):
+    assert bc_agent.commands == [(0, 0), (10, 10), (20, 20)]  # the demonstrated speed pairs
+    assert bc_agent.training["training_accuracy"] >= 0.95
+    assert bc_agent.training["samples"] == sum(len(e) for e in load_dataset("wall-v0"))
+    env = gym.make(FAKE_ID)
+    episodes = [run_episode(env, bc_agent, seed=seed, deterministic=True) for seed in (100, 101)]
+    assert all(episode.infos[-1]["is_success"] for episode in episodes)
+
+
+def test_a_saved_agent_is_plain_json_and_acts_the_same(bc_agent, tmp_path):
+    path = tmp_path / "bc.json.gz"
+    document = json.loads(gzip.decompress(path.read_bytes()))  # JSON: nothing to unpickle
+    assert document["format"] == "psl-baseline" and document["algo"] == "bc"
+    loaded = load_baseline(path)
+    observations = np.random.default_rng(1).uniform(0, 1023, (20, 8)).astype(np.float32)
+    state_a = state_b = None
+    for observation in observations:
+        action_a, state_a = bc_agent.predict(observation, state_a, deterministic=True)
+        action_b, state_b = loaded.predict(observation, state_b, deterministic=True)
+        np.testing.assert_array_equal(action_a, action_b)
+    from psl_gym.agents import load_agent
+
+    assert isinstance(load_agent(path), BaselineAgent)
+
+
+def test_a_damaged_agent_file_is_a_clear_error(bc_agent, tmp_path):
+    path = tmp_path / "bc.json.gz"
+    document = json.loads(gzip.decompress(path.read_bytes()))
+    name = next(iter(document["tensors"]))
+    document["tensors"][name]["values"] = document["tensors"][name]["values"][:-1]
+    path.write_bytes(gzip.compress(json.dumps(document).encode()))
+    with pytest.raises(FileFormatError, match="damaged baseline agent"):
+        load_baseline(path)
+    with pytest.raises(FileFormatError, match="expected a 'psl-baseline' file"):
+        (tmp_path / "other.json").write_text('{"format": "psl-agent", "version": 1}')
+        load_baseline(tmp_path / "other.json")
+
+
+def test_batched_predict_keeps_each_envs_history(bc_agent):
+    rng = np.random.default_rng(2)
+    a, b = rng.uniform(0, 1023, (2, 6, 8)).astype(np.float32)
+    single_a = single_b = None
+    state = None
+    for step in range(6):
+        start = np.array([step == 0, step in (0, 3)])  # env b starts over at stage 3
+        actions, state = bc_agent.predict(np.stack([a[step], b[step]]), state, start, True)
+        action_a, single_a = bc_agent.predict(a[step], single_a, start[:1], True)
+        action_b, single_b = bc_agent.predict(b[step], single_b, start[1:], True)
+        np.testing.assert_array_equal(actions, np.stack([action_a, action_b]))
+    assert isinstance(state, StageMemory) and state.stages.shape == (2, 4, 10)
+    with pytest.raises(ValueError, match="state holds 2 envs"):
+        bc_agent.predict(a[0], state)
+
+
+def test_train_and_evaluate_bc_and_ppo_through_the_cli(wall_dataset, tmp_path, capsys):
+    bc_file, ppo_file = str(tmp_path / "bc.json.gz"), str(tmp_path / "ppo.json.gz")
+    assert main(["train", wall_dataset, "--algo", "bc", "--out", bc_file]) == 0
+    argv = ["train", "--algo", "ppo", "--env", FAKE_ID, "--timesteps", "300", "--out", ppo_file]
+    assert main(argv) == 0
+    capsys.readouterr()
+    for path in (bc_file, ppo_file):
+        assert main(["evaluate", FAKE_ID, "--agent", path, "--episodes", "2", "--json"]) == 0
+        report = json.loads(capsys.readouterr().out)
+        assert report["episodes"] == 2 and 0 <= report["success_rate"] <= 1
+    ppo = load_baseline(ppo_file)
+    assert ppo.algo == "ppo" and ppo.commands is None and ppo.training["timesteps"] >= 300
+
+
+def test_ppo_sees_what_the_agent_builds(datasets_path, tmp_path):  # noqa: F811
+    from psl_gym.agents.ppo import StageFeatureWrapper
+
+    features = StageFeatures(3)
+    env = StageFeatureWrapper(make_env(FAKE_ID), features)
+    raw = make_env(FAKE_ID)
+    actions = [np.array([0.73, 0.2], np.float32), np.array([1.4, -2.0], np.float32)] * 3
+    seen = [env.reset(seed=5)[0]]
+    observations = [raw.reset(seed=5)[0]]
+    for action in actions:
+        seen.append(env.step(action)[0])
+        observations.append(raw.step(action)[0])
+    sent = [np.round(np.clip(a, -1, 1) * 20) / 20 for a in actions]  # the native speeds sent
+    np.testing.assert_allclose(np.stack(seen), drive(features, observations, [*sent, sent[0]]))
+
+
+def test_bad_input_is_a_clear_error(wall_dataset, tmp_path, capsys):
+    with pytest.raises(InputError, match="timesteps"):
+        train_ppo(FAKE_ID, tmp_path / "p.json", timesteps=0)
+    with pytest.raises(InputError, match="unknown env id"):
+        train_ppo("NoSuchEnv-v0", tmp_path / "p.json", timesteps=10)
+    with pytest.raises(InputError, match="gradient_steps"):
+        train_bc([wall_dataset], tmp_path / "b.json", gradient_steps=0)
+    assert main(["train", "missing-v0", "--algo", "bc", "--out", str(tmp_path / "b")]) == 2
+    assert "no dataset 'missing-v0'" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
+
+
+def test_missing_sb3_says_how_to_install_it(wall_dataset, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # not importable
+    with pytest.raises(InputError, match=r"pip install 'psl-gym\[sb3\]'"):
+        require_sb3()
+    assert main(["train", wall_dataset, "--algo", "bc", "--out", str(tmp_path / "b")]) == 2
+    assert "pip install" in capsys.readouterr().err
+
+
+def test_the_core_package_imports_neither_torch_nor_sb3():
+    code = (
+        "import sys, psl_gym, psl_gym.agents, psl_gym.agents.baselines, psl_gym.cli;"
+        "psl_gym.cli.build_parser();"
+        "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
+def test_the_comparison_table_has_psl_bc_and_ppo(wall_dataset, tmp_path):
+    budget = Budget(bc_gradient_steps=200, ppo_timesteps=256, eval_episodes=2)
+    table = baseline_table({FAKE_ID: [wall_dataset]}, tmp_path / "out", budget=budget)
+    lines = [line for line in table.splitlines() if line.startswith(f"| {FAKE_ID} |")]
+    assert [line.split("|")[2].strip() for line in lines] == ["PSL", "BC", "PPO"]
+    assert "3 demos" in lines[0] and "env steps" in lines[2]
+    rows = json.loads((tmp_path / "out" / "baselines.json").read_text())
+    assert rows[0]["success_rate"] == 1.0  # PSL repeats the wall task
+    assert all(row["seconds"] > 0 and row["episodes"] == 2 for row in rows)
+    for method in ("psl", "bc", "ppo"):
+        assert (tmp_path / "out" / f"{task_name(FAKE_ID)}.{method}.json.gz").is_file()
