@@ -55,12 +55,18 @@ def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
         raise ValueError(f"action must be two numbers, got {action!r}") from exc
     if values.shape != (2,):
         raise ValueError(f"action must have shape (2,), got shape {values.shape}: {action!r}")
-    if not np.all(np.isfinite(values)):
+    # Plain floats from here: this runs every step, and numpy's clip and isfinite on two
+    # numbers cost more than the rest of the conversion.
+    left, right = float(values[0]), float(values[1])
+    if not (math.isfinite(left) and math.isfinite(right)):
         raise ValueError(f"action must be finite, got {action!r}")
-    clipped = np.clip(values, -1.0, 1.0) * max_speed
-    # math.floor(x + 0.5) rounds halves away from zero for positives; use symmetric rounding.
-    left, right = (int(math.copysign(math.floor(abs(v) + 0.5), v)) for v in clipped)
-    return left, right
+    return _round_half_away(left, max_speed), _round_half_away(right, max_speed)
+
+
+def _round_half_away(fraction: float, max_speed: int) -> int:
+    """``fraction`` clipped to [-1, 1], in native units, rounded half away from zero."""
+    speed = min(1.0, max(-1.0, fraction)) * max_speed
+    return int(math.copysign(math.floor(abs(speed) + 0.5), speed))
 
 
 def normalized_action(speeds: tuple[int, int], max_speed: int) -> np.ndarray:
