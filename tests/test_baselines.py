@@ -17,7 +17,6 @@ from psl_gym.agents.baselines import (
     BaselineAgent,
     Budget,
     StageFeatures,
-    StageMemory,
     baseline_table,
     load_baseline,
     require_sb3,
@@ -44,27 +43,22 @@ def bc_agent(wall_dataset, tmp_path):
     return train_bc([wall_dataset], tmp_path / "bc.json.gz", seed=0, gradient_steps=400)
 
 
-def drive(features, observations, actions):
+def drive(features, observations):
     """The inputs the agent builds stage by stage (push after push)."""
     stages, inputs = features.empty(1), []
-    previous = np.zeros((1, 2), np.float32)
-    for observation, action in zip(observations, actions, strict=True):
-        stages = features.push(stages, np.asarray(observation)[None], previous)
+    for observation in observations:
+        stages = features.push(stages, np.asarray(observation)[None])
         inputs.append(features.flatten(stages)[0])
-        previous = np.asarray(action, np.float32)[None]
     return np.stack(inputs)
 
 
 def test_training_inputs_are_what_the_agent_sees_when_it_drives():
-    rng = np.random.default_rng(0)
-    observations = rng.uniform(0, 1023, size=(7, 8)).astype(np.float32)
-    actions = rng.uniform(-1, 1, size=(7, 2)).astype(np.float32)
-    previous = np.concatenate([np.zeros((1, 2), np.float32), actions[:-1]])
+    observations = np.random.default_rng(0).uniform(0, 1023, size=(7, 8)).astype(np.float32)
     for history in (1, 3, 10):
         features = StageFeatures(history)
-        np.testing.assert_allclose(
-            features.episode(observations, previous), drive(features, observations, actions)
-        )
+        inputs = features.episode(observations)
+        np.testing.assert_allclose(inputs, drive(features, observations))
+        assert inputs.shape == (7, 8 * history) and inputs[0, -8:] @ np.ones(8) > 0
     with pytest.raises(ValueError, match="history"):
         StageFeatures(0)
 
@@ -118,8 +112,8 @@ def test_batched_predict_keeps_each_envs_history(bc_agent):
         action_a, single_a = bc_agent.predict(a[step], single_a, start[:1], True)
         action_b, single_b = bc_agent.predict(b[step], single_b, start[1:], True)
         np.testing.assert_array_equal(actions, np.stack([action_a, action_b]))
-    assert isinstance(state, StageMemory) and state.stages.shape == (2, 4, 10)
-    with pytest.raises(ValueError, match="state holds 2 envs"):
+    assert state.shape == (2, 20, 8)
+    with pytest.raises(ValueError, match="does not fit 1 envs"):
         bc_agent.predict(a[0], state)
 
 
@@ -143,14 +137,12 @@ def test_ppo_sees_what_the_agent_builds(datasets_path, tmp_path):  # noqa: F811
     features = StageFeatures(3)
     env = StageFeatureWrapper(make_env(FAKE_ID), features)
     raw = make_env(FAKE_ID)
-    actions = [np.array([0.73, 0.2], np.float32), np.array([1.4, -2.0], np.float32)] * 3
-    seen = [env.reset(seed=5)[0]]
-    observations = [raw.reset(seed=5)[0]]
-    for action in actions:
+    seen, observations = [env.reset(seed=5)[0]], [raw.reset(seed=5)[0]]
+    for action in [np.array([0.73, 0.2], np.float32), np.array([1.4, -2.0], np.float32)] * 3:
         seen.append(env.step(action)[0])
         observations.append(raw.step(action)[0])
-    sent = [np.round(np.clip(a, -1, 1) * 20) / 20 for a in actions]  # the native speeds sent
-    np.testing.assert_allclose(np.stack(seen), drive(features, observations, [*sent, sent[0]]))
+    assert env.observation_space.contains(seen[-1])
+    np.testing.assert_allclose(np.stack(seen), drive(features, observations))
 
 
 def test_bad_input_is_a_clear_error(wall_dataset, tmp_path, capsys):

@@ -6,12 +6,14 @@ budget, evaluates each on unseen seeds and writes ``DIR/baselines.md``: success 
 demonstrations or environment steps used, and training time on this machine.
 
 Both baselines are SB3 ``ActorCriticPolicy`` networks that see the same inputs (``StageFeatures``):
-the last ``history`` stages, each the 8 IR readings scaled to [0, 1] and the previous action.
-Why these inputs: PSL conditions on its stage history, actions included, so a purely reactive
-network would be handicapped where one IR pattern needs two behaviours (Task 1's corridor before
-and after the turn); the previous action gives the network the same kind of context, and raw
-readings (not PSL's 3 levels) let it find its own thresholds. Longer context is PSL's own
-strength and stays out of reach of a fixed window; that is part of what the table measures.
+the 8 IR readings of the last ``history`` stages (2 s), scaled to [0, 1]. Why these: PSL acts on
+its stage history, so a purely reactive network would be handicapped where one IR pattern needs
+two behaviours (stopped in front of the cylinder: wait for the hand, or turn after the 1-2 s
+pause); a 2 s window lets it time that pause. Raw readings, not PSL's 3 levels, let it find its
+own thresholds. The previous action is left out on purpose: with it, BC learns to repeat the last
+command (the "copycat" problem of BC on histories) and never leaves a stop; on Tasks 1-3 it
+succeeded in 0-40 % of 10-20 episodes against 30-70 % without (history 4-20, 2026-12-14).
+Context longer than the window is PSL's own strength; that is part of what the table measures.
 
 Files are psl-gym JSON (``psl_gym.fileio``): the policy's tensors as lists of numbers and the
 settings to rebuild it. Not SB3's ``.zip``: ``PPO.load`` reads tensors with
@@ -51,9 +53,8 @@ from psl_gym.recording import InputError
 BASELINE_FILE_FORMAT = "psl-baseline"
 BASELINE_FILE_VERSION = 1
 ALGOS = ("bc", "ppo")
-HISTORY_STAGES = 4  # 0.4 s: enough to see motion and the commands just sent
+HISTORY_STAGES = 20  # 2 s of readings: the pause after loading fits in it
 NET_ARCH = (64, 64)  # hidden layers of the policy (and PPO's value) network
-STAGE_SIZE = NUM_IR_SENSORS + 2  # scaled readings, previous action
 
 
 def require_sb3() -> None:
@@ -87,17 +88,13 @@ def torch_threads(count: int = 1) -> Iterator[None]:
 
 @dataclass(frozen=True)
 class StageFeatures:
-    """The network input: the last ``history`` stages, oldest first, zeros before the start.
-
-    One stage is the 8 IR readings / 1023 and the previous action (the native speeds sent,
-    normalized to [-1, 1]; zero at the first stage).
+    """The network input: the readings of the last ``history`` stages / 1023, oldest first;
+    zeros before the episode's start.
 
     >>> features = StageFeatures(history=2)
-    >>> stages = features.push(features.empty(1), np.full((1, 8), 1023.0), [[0.5, -0.5]])
-    >>> for stage in features.flatten(stages).reshape(2, 10).tolist():
-    ...     print(stage)
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5, -0.5]
+    >>> stages = features.push(features.empty(1), np.full((1, 8), 1023.0))
+    >>> features.flatten(stages).reshape(2, 8).tolist()
+    [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]]
     """
 
     history: int = HISTORY_STAGES
@@ -108,45 +105,33 @@ class StageFeatures:
 
     @property
     def size(self) -> int:
-        return self.history * STAGE_SIZE
+        return self.history * NUM_IR_SENSORS
 
     def space(self) -> Any:
         from gymnasium import spaces
 
-        return spaces.Box(-1.0, 1.0, shape=(self.size,), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, shape=(self.size,), dtype=np.float32)
 
     def empty(self, count: int) -> np.ndarray:
-        return np.zeros((count, self.history, STAGE_SIZE), dtype=np.float32)
+        """The history of ``count`` envs at an episode's start: ``(count, history, 8)`` zeros."""
+        return np.zeros((count, self.history, NUM_IR_SENSORS), dtype=np.float32)
 
-    def push(self, stages: np.ndarray, readings: Any, previous: Any) -> np.ndarray:
-        """``stages`` (n, history, 10) with one new stage per env appended, the oldest dropped."""
-        new = np.concatenate(
-            [np.asarray(readings, np.float32) / IR_MAX_READING, np.asarray(previous, np.float32)],
-            axis=-1,
-        )
-        return np.concatenate([stages[:, 1:], new[:, None, :]], axis=1)
+    def push(self, stages: np.ndarray, readings: Any) -> np.ndarray:
+        """``stages`` with each env's new readings ``(n, 8)`` appended, the oldest dropped."""
+        new = np.asarray(readings, np.float32).reshape(len(stages), 1, NUM_IR_SENSORS)
+        return np.concatenate([stages[:, 1:], new / IR_MAX_READING], axis=1)
 
     def flatten(self, stages: np.ndarray) -> np.ndarray:
-        return np.clip(stages.reshape(len(stages), -1), -1.0, 1.0)
+        return np.clip(stages.reshape(len(stages), -1), 0.0, 1.0)
 
-    def episode(self, observations: Any, previous_actions: Any) -> np.ndarray:
-        """The input at every stage of a recorded episode: ``(T, size)`` for ``T`` readings and
-        ``T`` previous actions (the first one zeros)."""
-        readings = np.asarray(observations, np.float32)
-        stages = np.concatenate(
-            [readings / IR_MAX_READING, np.asarray(previous_actions, np.float32)], axis=1
+    def episode(self, observations: Any) -> np.ndarray:
+        """The input at every stage of a recorded episode: ``(T, size)`` for ``T`` readings."""
+        readings = np.asarray(observations, np.float32) / IR_MAX_READING
+        padded = np.concatenate(
+            [np.zeros((self.history - 1, NUM_IR_SENSORS), np.float32), readings]
         )
-        padded = np.concatenate([np.zeros((self.history - 1, STAGE_SIZE), np.float32), stages])
         windows = np.lib.stride_tricks.sliding_window_view(padded, self.history, axis=0)
         return self.flatten(np.ascontiguousarray(windows.transpose(0, 2, 1)))
-
-
-@dataclass(frozen=True)
-class StageMemory:
-    """Each env's recent stages and last action (SB3's ``state`` for ``predict``)."""
-
-    stages: np.ndarray  # (n, history, STAGE_SIZE)
-    last_action: np.ndarray  # (n, 2), normalized native speeds
 
 
 # ------------------------------------------------------------------ the agent
@@ -183,25 +168,23 @@ class BaselineAgent:
     def predict(
         self,
         observation: Any,
-        state: StageMemory | None = None,
+        state: np.ndarray | None = None,
         episode_start: Any = None,
         deterministic: bool = False,
-    ) -> tuple[np.ndarray, StageMemory]:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """SB3's ``predict``; batched when ``observation`` is ``(n, 8)``; ``state`` carries each
-        env's recent stages, ``episode_start`` clears them."""
+        env's recent readings ``(n, history, 8)``, ``episode_start`` clears them."""
         readings = np.asarray(observation, dtype=np.float32)
         batched = readings.ndim == 2
         readings = readings.reshape(-1, NUM_IR_SENSORS)
         count = len(readings)
-        if state is None:
-            state = StageMemory(self.features.empty(count), np.zeros((count, 2), np.float32))
-        if len(state.stages) != count:
-            raise ValueError(f"state holds {len(state.stages)} envs, observation has {count}")
-        stages, last = state.stages.copy(), state.last_action.copy()
+        stages = self.features.empty(count) if state is None else np.array(state, np.float32)
+        if stages.shape != (count, self.features.history, NUM_IR_SENSORS):
+            raise ValueError(f"state of shape {stages.shape} does not fit {count} envs' histories")
         if episode_start is not None:
             starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (count,))
-            stages[starts], last[starts] = 0.0, 0.0
-        stages = self.features.push(stages, readings, last)
+            stages[starts] = 0.0
+        stages = self.features.push(stages, readings)
         with torch_threads():
             chosen, _ = self.policy.predict(
                 self.features.flatten(stages), deterministic=deterministic
@@ -213,7 +196,7 @@ class BaselineAgent:
                 native_speeds(action, self.max_speed) for action in np.reshape(chosen, (-1, 2))
             ]
         actions = np.stack([normalized_action(pair, self.max_speed) for pair in speeds])
-        return (actions if batched else actions[0]), StageMemory(stages, actions.copy())
+        return (actions if batched else actions[0]), stages
 
     # ------------------------------------------------------------------- files
 

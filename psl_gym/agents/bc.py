@@ -27,7 +27,7 @@ from psl_gym.agents.baselines import (
     make_policy_network,
     torch_threads,
 )
-from psl_gym.envs.spaces import native_speeds, normalized_action
+from psl_gym.envs.spaces import native_speeds
 from psl_gym.recording import InputError, load_demonstrations
 
 GRADIENT_STEPS = 4000
@@ -40,7 +40,7 @@ def demonstration_arrays(
     demos: Any, features: StageFeatures
 ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
     """Inputs ``(N, features.size)``, command indices ``(N,)`` and the commands, over every
-    stage of every episode (the input at stage t sees readings up to t and actions up to t-1)."""
+    stage of every episode (the input at stage t sees the readings up to t)."""
     speeds_per_episode = [
         [native_speeds(action, speed) for action in episode.actions]
         for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
@@ -51,9 +51,7 @@ def demonstration_arrays(
     for episode, speeds in zip(demos.episodes, speeds_per_episode, strict=True):
         if not speeds:
             continue
-        sent = np.stack([normalized_action(pair, demos.max_speed) for pair in speeds])
-        previous = np.concatenate([np.zeros((1, 2), np.float32), sent[:-1]])
-        inputs.append(features.episode(np.asarray(episode.observations)[: len(speeds)], previous))
+        inputs.append(features.episode(np.asarray(episode.observations)[: len(speeds)]))
         targets.append(np.array([index[pair] for pair in speeds], dtype=np.int64))
     if not inputs:
         raise InputError("the demonstrations have no steps to learn from")

@@ -1,9 +1,9 @@
 """PPO on the env's own reward, over the same stage inputs as behaviour cloning.
 
-The policy sees ``StageFeatures`` (a ``gymnasium.Wrapper`` builds them from the env's readings
-and the speeds it actually sent) and outputs the normalized wheel speeds, like any psl-gym
-policy. It learns from the reward only (``info["reward_terms"]``: progress, approach to the
-phase's goal, success, failure, collisions, time), not from demonstrations.
+The policy sees ``StageFeatures`` (a ``gymnasium.Wrapper`` builds them from the env's readings)
+and outputs the normalized wheel speeds, like any psl-gym policy. It learns from the reward
+only (``info["reward_terms"]``: progress, approach to the phase's goal, success, failure,
+collisions, time), not from demonstrations.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from psl_gym.agents.baselines import (
     StageFeatures,
     torch_threads,
 )
-from psl_gym.envs.spaces import action_space, native_speeds, normalized_action, observation_space
+from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.recording import InputError, make_env
 
 N_ENVS = 4
@@ -37,27 +37,22 @@ N_EPOCHS = 5
 
 
 class StageFeatureWrapper(gym.Wrapper):
-    """Observations become ``StageFeatures`` of the readings and the speeds sent (as the
-    baseline agent builds them when it drives)."""
+    """Observations become ``StageFeatures`` (as the baseline agent builds them when it drives)."""
 
     def __init__(self, env: gym.Env, features: StageFeatures) -> None:
         super().__init__(env)
         self.features = features
         self.observation_space = features.space()
-        self.max_speed = int(env.unwrapped.max_speed)
         self._stages = features.empty(1)
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
         observation, info = self.env.reset(**kwargs)
-        self._stages = self.features.push(
-            self.features.empty(1), observation[None], np.zeros((1, 2))
-        )
+        self._stages = self.features.push(self.features.empty(1), observation[None])
         return self.features.flatten(self._stages)[0], info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        sent = normalized_action(native_speeds(action, self.max_speed), self.max_speed)
         observation, reward, terminated, truncated, info = self.env.step(action)
-        self._stages = self.features.push(self._stages, observation[None], sent[None])
+        self._stages = self.features.push(self._stages, observation[None])
         return self.features.flatten(self._stages)[0], reward, terminated, truncated, info
 
 
