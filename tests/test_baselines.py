@@ -187,3 +187,18 @@ def test_the_comparison_table_has_psl_bc_and_ppo(wall_dataset, tmp_path):
     assert all(row["seconds"] > 0 and row["episodes"] == 2 for row in rows)
     for method in ("psl", "bc", "ppo"):
         assert (tmp_path / "out" / f"{task_name(FAKE_ID)}.{method}.json.gz").is_file()
+
+
+def test_the_baselines_command_writes_the_table(wall_dataset, tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["baselines", "--tasks", FAKE_ID, "--dataset", f"{FAKE_ID}={wall_dataset}"]
+    argv += ["--bc-steps", "100", "--ppo-timesteps", "128", "--episodes", "1"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    text = (out / "baselines.md").read_text()
+    assert text.count(f"| {FAKE_ID} |") == 3 and "PPO: 128 env steps" in text
+    capsys.readouterr()
+    assert main([*argv[:3], "--dataset", "Other-v0=x-v0", "--out", str(out)]) == 2
+    assert "--dataset for ['Other-v0']" in capsys.readouterr().err
+    assert main([*argv, "--episodes", "0", "--out", str(out)]) == 2
+    assert main(["baselines", "--tasks", FAKE_ID, "--out", str(out)]) == 2
+    assert "no teacher demonstrations" in capsys.readouterr().err

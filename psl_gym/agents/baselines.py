@@ -302,15 +302,7 @@ def train_ppo(
 # ------------------------------------------------------------------ the comparison
 
 TASKS = ("KheperaLoad-v0", "KheperaCorridor-v0", "KheperaUnload-v0", "KheperaDelivery-v0")
-# Teacher demonstrations recorded when none are given, near the paper's scale (DESIGN.md §6):
-# Task 1 seven, Task 3 nine, Task 2 about 8.7 min; Task 4 learns from all of them plus its own.
-DEMONSTRATIONS = {
-    "KheperaLoad-v0": 7,
-    "KheperaCorridor-v0": 5,
-    "KheperaUnload-v0": 9,
-    "KheperaDelivery-v0": 1,
-}
-DEMONSTRATION_SEED = 0  # evaluation starts at 1000: unseen layouts
+EVALUATION_SEED = 10_000  # as psl-gym reproduce: layouts no demonstration was recorded on
 
 
 @dataclass(frozen=True)
@@ -344,7 +336,7 @@ def compare_task(
     *,
     budget: Budget,
     seed: int = 0,
-    eval_seed: int = 1000,
+    eval_seed: int = EVALUATION_SEED,
     psl: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Train and evaluate PSL (unless ``psl`` gives its row), BC and PPO on one task.
@@ -401,7 +393,9 @@ def compare_task(
     return rows
 
 
-def format_table(rows: Sequence[Mapping[str, Any]], *, budget: Budget) -> str:
+def format_table(
+    rows: Sequence[Mapping[str, Any]], *, budget: Budget, eval_seed: int = EVALUATION_SEED
+) -> str:
     """The markdown comparison: one line per task and method, and the budget it ran with."""
     lines = [
         "| Task | Method | Success | Learned from | Training time |",
@@ -415,8 +409,8 @@ def format_table(rows: Sequence[Mapping[str, Any]], *, budget: Budget) -> str:
     lines += [
         "",
         f"BC: {budget.bc_gradient_steps} gradient steps; PPO: {budget.ppo_timesteps} env steps; "
-        f"each evaluated on {budget.eval_episodes} unseen seeds from 1000; times on "
-        f"{os.cpu_count()} cores, wall clock, dataset reading included.",
+        f"BC and PPO evaluated on {budget.eval_episodes} unseen seeds from {eval_seed}. "
+        f"Training times: wall clock on {os.cpu_count()} cores, dataset reading included.",
     ]
     return "\n".join(lines)
 
@@ -429,6 +423,7 @@ def baseline_table(
     seed: int = 0,
     psl_rows: Mapping[str, Mapping[str, Any]] | None = None,
     budget: Budget | None = None,
+    eval_seed: int = EVALUATION_SEED,
     log: Any = None,
 ) -> str:
     """PSL, BC and PPO per task (``env_id -> dataset ids``) as a markdown table.
@@ -436,8 +431,8 @@ def baseline_table(
     ``quick``: the small budget ``psl-gym reproduce`` can afford (about 40 s a task), else the
     full one of ``psl-gym baselines``. ``psl_rows``: a PSL result already measured, per env id
     (``success_rate``, ``successes``, ``episodes``, ``seconds``), so PSL is not trained twice.
-    ``budget`` overrides ``quick``. Agents and ``baselines.json`` (every row) go to ``out_dir``;
-    ``log(text)`` hears progress.
+    ``budget`` overrides ``quick``; evaluation plays seeds from ``eval_seed``. Agents and
+    ``baselines.json`` (every row) go to ``out_dir``; ``log(text)`` hears progress.
     """
     import json
 
@@ -451,6 +446,7 @@ def baseline_table(
             out_dir,
             budget=budget,
             seed=seed,
+            eval_seed=eval_seed,
             psl=(psl_rows or {}).get(env_id),
         )
         rows += task_rows
@@ -462,42 +458,41 @@ def baseline_table(
                     for r in task_rows
                 )
             )
-    table = format_table(rows, budget=budget)
+    table = format_table(rows, budget=budget, eval_seed=eval_seed)
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     (Path(out_dir) / "baselines.json").write_text(json.dumps(rows, indent=1) + "\n")
     return table
 
 
 def teacher_datasets(
-    tasks: Sequence[str], *, overwrite: bool = False, progress: bool = True
+    tasks: Sequence[str], *, seed: int = 0, overwrite: bool = False, progress: bool = True
 ) -> dict[str, list[str]]:
-    """Record (or reuse) teacher demonstrations for ``tasks``: ``env_id -> dataset ids``.
+    """Record (or reuse) teacher demonstrations at the paper's scale, as ``psl-gym reproduce``
+    does (its counts and seeds): ``env_id -> dataset ids``, Task 4 with Tasks 1-3's too.
 
-    Datasets are ``psl-baselines/<task>-v0``; Task 4 also learns from Tasks 1-3's, as PSL does.
+    Datasets are ``psl-baselines/<task>-v0`` in ``MINARI_DATASETS_PATH``.
     """
     from psl_gym.recording import dataset_exists, record_dataset
+    from psl_gym.reproduce import DEMO_SEED_STRIDE, PAPER_SCALE, training_sets
 
-    ids = {}
-    for env_id in (*TASKS[:3], *tasks):
-        if env_id in ids:
-            continue
-        if env_id not in DEMONSTRATIONS:
-            raise InputError(f"no teacher demonstrations planned for {env_id!r}; pass --dataset")
+    unknown = sorted(set(tasks) - set(TASKS))
+    if unknown:
+        raise InputError(f"no teacher demonstrations for {unknown}; pass --dataset ENV_ID=ID")
+    needed = TASKS if "KheperaDelivery-v0" in tasks else tasks
+    datasets = {}
+    for env_id in needed:
         dataset_id = f"psl-baselines/{task_name(env_id)}-v0"
         if overwrite or not dataset_exists(dataset_id):
             record_dataset(
                 env_id,
                 dataset_id,
-                episodes=DEMONSTRATIONS[env_id],
-                seed=DEMONSTRATION_SEED,
+                episodes=PAPER_SCALE.demonstrations[env_id],
+                seed=seed + TASKS.index(env_id) * DEMO_SEED_STRIDE,
                 overwrite=overwrite,
                 progress=progress,
             )
-        ids[env_id] = dataset_id
-    by_task = {env_id: [ids[env_id]] for env_id in tasks}
-    if "KheperaDelivery-v0" in by_task:
-        by_task["KheperaDelivery-v0"] = [ids[env_id] for env_id in TASKS]
-    return by_task
+        datasets[env_id] = dataset_id
+    return {env_id: ids for env_id, ids in training_sets(datasets).items() if env_id in tasks}
 
 
 # ------------------------------------------------------------------ command line
@@ -522,7 +517,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="demonstrations for a task (repeatable); tasks without any get teacher recordings",
     )
     parser.add_argument("--quick", action="store_true", help="reproduce's small budget")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (BC, PPO)")
+    parser.add_argument("--bc-steps", type=int, metavar="N", help="BC gradient steps")
+    parser.add_argument("--ppo-timesteps", type=int, metavar="N", help="PPO env steps per task")
+    parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of demonstrations and training")
     parser.add_argument(
         "--overwrite", action="store_true", help="record the teacher datasets again"
     )
@@ -536,20 +534,28 @@ def run(args: argparse.Namespace) -> int:
     for env_id, dataset_id in args.dataset:
         given.setdefault(env_id, []).append(dataset_id)
     unknown = sorted(set(given) - set(args.tasks))
+    default = QUICK if args.quick else FULL
+    budget = Budget(
+        default.bc_gradient_steps if args.bc_steps is None else args.bc_steps,
+        default.ppo_timesteps if args.ppo_timesteps is None else args.ppo_timesteps,
+        default.eval_episodes if args.episodes is None else args.episodes,
+    )
     with user_errors():
         if unknown:
             raise InputError(f"--dataset for {unknown} but --tasks is {args.tasks}")
+        if min(budget.bc_gradient_steps, budget.ppo_timesteps, budget.eval_episodes) < 1:
+            raise InputError(f"--bc-steps, --ppo-timesteps and --episodes must be >= 1: {budget}")
         require_sb3()
         missing = [env_id for env_id in args.tasks if env_id not in given]
         if missing:
             recorded = teacher_datasets(
-                missing, overwrite=args.overwrite, progress=not args.no_progress
+                missing, seed=args.seed, overwrite=args.overwrite, progress=not args.no_progress
             )
             given.update(recorded)
         table = baseline_table(
             {env_id: given[env_id] for env_id in args.tasks},
             args.out,
-            quick=args.quick,
+            budget=budget,
             seed=args.seed,
             log=None if args.no_progress else lambda text: print(text, flush=True),
         )
