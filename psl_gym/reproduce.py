@@ -1,0 +1,515 @@
+"""Reproduce the paper on the simulator: demonstrations, PSL, Table 1, Fig. 3, learning curves.
+
+``psl-gym reproduce --out results`` runs the paper's experiments end to end and writes
+``results/report.md`` with its tables and figures:
+
+1. the scripted teachers record paper-scale demonstrations (DESIGN.md §6) as Minari datasets
+   under ``results/datasets`` (``MINARI_DATASETS_PATH`` points there while it runs, so nothing
+   outside ``results`` is touched);
+2. PSL is trained per task to criterion (Task 4 on every task's demonstrations) and repeats each
+   task on unseen layouts: Table 1 beside the paper's figures (``table1.csv``);
+3. Fig. 3: PSL, S-Learning and a first-order Markov model on Case 1 (the Task 1
+   demonstrations), Case 2 (the Task 4 demonstration) and Case 3 (the sine)
+   (``comparison.csv``, ``comparison.png``);
+4. success against the number of demonstrations for Tasks 1-3 (``demonstrations.png``);
+5. a demonstration beside a repetition for every task (``trajectory-*.png``);
+6. the Stable-Baselines3 baselines where SB3 is installed (:func:`run_baselines`).
+
+``--quick`` is a much smaller run (a few demonstrations and rollouts) for tests and a first look.
+Demonstrations use seeds from ``--seed``, evaluation from ``--seed`` + 10000: unseen layouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+LOAD, CORRIDOR, UNLOAD, DELIVERY = (
+    "KheperaLoad-v0",
+    "KheperaCorridor-v0",
+    "KheperaUnload-v0",
+    "KheperaDelivery-v0",
+)
+TASKS = (LOAD, CORRIDOR, UNLOAD, DELIVERY)
+TASK_LABELS = {LOAD: "Task 1", CORRIDOR: "Task 2", UNLOAD: "Task 3", DELIVERY: "Task 4"}
+# The paper's Table 1: training events, library size, mean |h|; and its demonstrations (§6).
+PAPER_TABLE1 = {
+    LOAD: (3102, 4049, 9.81),
+    CORRIDOR: (10419, 30517, 16.0),
+    UNLOAD: (5518, 8797, 11.0),
+    DELIVERY: (26476, 38029, 15.0),
+}
+PAPER_DEMONSTRATIONS = {
+    LOAD: "7 demos, ~2.6 min",
+    CORRIDOR: "~8.7 min",
+    UNLOAD: "9 demos, ~4.6 min",
+    DELIVERY: "Tasks 1-3 + one 2-min demo",
+}
+PAPER_OUTCOME = {
+    LOAD: "repeated",
+    CORRIDOR: "repeated",
+    UNLOAD: "repeated",
+    DELIVERY: "frequent mistakes",
+}
+EVALUATION_SEED_OFFSET = 10_000  # evaluation layouts are never demonstration layouts
+DEMO_SEED_STRIDE = 1_000  # each task's demonstrations start at seed + index * stride
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How big a run is."""
+
+    demonstrations: dict[str, int]  # teacher demonstrations per task (Task 4: its own)
+    rollouts: int  # evaluation episodes per task (Table 1)
+    curve_counts: tuple[int, ...]  # numbers of demonstrations for the learning curve
+    curve_rollouts: int
+    baselines: bool  # run the SB3 baselines when available
+
+
+# Task 2's 18 laps of about 29 s each make the paper's ~8.7 min; Tasks 1 and 3 use the paper's
+# counts, Task 4 its one demonstration of the whole task.
+PAPER_SCALE = Scale(
+    demonstrations={LOAD: 7, CORRIDOR: 18, UNLOAD: 9, DELIVERY: 1},
+    rollouts=20,
+    curve_counts=(1, 2, 3, 5, 7, 9, 12, 18),
+    curve_rollouts=20,
+    baselines=True,
+)
+QUICK_SCALE = Scale(
+    demonstrations={LOAD: 2, CORRIDOR: 1, UNLOAD: 2, DELIVERY: 1},
+    rollouts=3,
+    curve_counts=(1, 2),
+    curve_rollouts=2,
+    baselines=False,
+)
+
+
+@dataclass(frozen=True)
+class TrainingOptions:
+    """How PSL is trained and how the agent acts where it has no hypothesis."""
+
+    criterion: str = "events"  # the paper: about 98 % of the demonstrated events
+    target_accuracy: float = 0.98
+    max_passes: int = 50
+    fallback: str = "repeat"
+
+
+@dataclass
+class Run:
+    """Everything one reproduction produced, as the report needs it."""
+
+    out_dir: Path
+    scale: Scale
+    options: TrainingOptions
+    seed: int
+    datasets: dict[str, str] = field(default_factory=dict)  # env id -> dataset id
+    demo_stats: dict[str, dict[str, float]] = field(default_factory=dict)
+    agents: dict[str, Any] = field(default_factory=dict)
+    reports: dict[str, dict[str, Any]] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)  # experiment -> seconds
+    sections: dict[str, str] = field(default_factory=dict)  # report section -> markdown
+
+    @property
+    def evaluation_seed(self) -> int:
+        return self.seed + EVALUATION_SEED_OFFSET
+
+
+@contextlib.contextmanager
+def datasets_in(path: Path) -> Iterator[None]:
+    """Point ``MINARI_DATASETS_PATH`` at ``path`` for the duration (Minari reads it per call)."""
+    before = os.environ.get("MINARI_DATASETS_PATH")
+    path.mkdir(parents=True, exist_ok=True)
+    os.environ["MINARI_DATASETS_PATH"] = str(path.resolve())
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = before
+
+
+def _task_stem(env_id: str) -> str:
+    return env_id.removeprefix("Khepera").split("-")[0].lower()
+
+
+def training_sets(datasets: dict[str, str]) -> dict[str, list[str]]:
+    """Dataset ids each task's agent learns from: its own; Task 4 every task's (the paper)."""
+    sets = {env_id: [dataset_id] for env_id, dataset_id in datasets.items()}
+    if DELIVERY in sets:
+        sets[DELIVERY] = [datasets[env_id] for env_id in TASKS if env_id in datasets]
+    return sets
+
+
+# ------------------------------------------------------------------ the experiments
+
+
+def record_demonstrations(run: Run, progress: bool) -> str:
+    """The teachers' demonstrations of every task; returns a markdown summary."""
+    from psl_gym.recording import record_dataset
+
+    lines = ["| Task | Demonstrations | Steps | Duration | Paper |", "|---|---|---|---|---|"]
+    for index, env_id in enumerate(TASKS):
+        dataset_id = f"reproduce/{_task_stem(env_id)}-v0"
+        dataset = record_dataset(
+            env_id,
+            dataset_id,
+            episodes=run.scale.demonstrations[env_id],
+            seed=run.seed + index * DEMO_SEED_STRIDE,
+            overwrite=True,
+            progress=progress,
+        )
+        run.datasets[env_id] = dataset_id
+        minutes = dataset.total_steps * 0.1 / 60
+        run.demo_stats[env_id] = {"episodes": dataset.total_episodes, "minutes": minutes}
+        lines.append(
+            f"| {TASK_LABELS[env_id]} ({env_id}) | {dataset.total_episodes} | "
+            f"{dataset.total_steps} | {minutes:.1f} min | {PAPER_DEMONSTRATIONS[env_id]} |"
+        )
+    return "\n".join(lines)
+
+
+def load_sequences(dataset_ids: Sequence[str]) -> tuple[Any, list[list[Any]]]:
+    """The demonstrations of ``dataset_ids`` and each episode's event sequence."""
+    from psl_gym.agents.psl_agent import demonstration_events
+    from psl_gym.recording import load_demonstrations
+
+    demos = load_demonstrations(dataset_ids)
+    return demos, demonstration_events(demos)
+
+
+def train_agent(demos: Any, sequences: list[list[Any]], options: TrainingOptions) -> Any:
+    """A PSL agent trained to criterion on ``sequences`` (episodes of ``demos``)."""
+    from psl_gym.agents import PSLAgent
+
+    agent = PSLAgent(
+        max_speed=demos.max_speed,
+        env_ids=demos.env_ids,
+        observation_space=demos.observation_space,
+        action_space=demos.action_space,
+        fallback=options.fallback,
+    )
+    agent.fit(
+        sequences,
+        target_accuracy=options.target_accuracy,
+        max_passes=options.max_passes,
+        criterion=options.criterion,
+    )
+    agent.training["episodes"] = len(sequences)
+    return agent
+
+
+def table1(run: Run, progress: bool) -> str:
+    """Train every task's agent, evaluate it on unseen layouts; Table 1 as markdown + CSV."""
+    from psl_gym.evaluation import evaluate_policy_on_env
+
+    rows = []
+    for env_id, dataset_ids in training_sets(run.datasets).items():
+        demos, sequences = load_sequences(dataset_ids)
+        agent = train_agent(demos, sequences, run.options)
+        agent.save(run.out_dir / f"{_task_stem(env_id)}.agent.json.gz")
+        report = evaluate_policy_on_env(
+            env_id, agent, run.scale.rollouts, run.evaluation_seed, progress=progress
+        )
+        run.agents[env_id], run.reports[env_id] = agent, report
+        stats = agent.statistics()
+        rows.append(
+            {
+                "task": TASK_LABELS[env_id],
+                "env_id": env_id,
+                "demonstrations": len(sequences),
+                "training_events": stats["training_events"],
+                "library_size": stats["library_size"],
+                "mean_length": round(stats["mean_length"], 2),
+                "passes": stats["passes"],
+                "final_action_accuracy": round(stats["final_action_accuracy"], 4),
+                "rollouts": report["episodes"],
+                "success_rate": report["success_rate"],
+                "stuck": report["stuck_episodes"],
+                "no_match_events": report["no_match_events"],
+                "paper_training_events": PAPER_TABLE1[env_id][0],
+                "paper_library_size": PAPER_TABLE1[env_id][1],
+                "paper_mean_length": PAPER_TABLE1[env_id][2],
+                "paper_outcome": PAPER_OUTCOME[env_id],
+            }
+        )
+    with (run.out_dir / "table1.csv").open("w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = [
+        "| Task | Training events (paper) | Library size (paper) | Mean \\|h\\| (paper) | "
+        "Passes | PSL success on unseen layouts | Stuck | No-match stages | Paper |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        successes = round(r["success_rate"] * r["rollouts"])
+        lines.append(
+            f"| {r['task']} | {r['training_events']} ({r['paper_training_events']}) | "
+            f"{r['library_size']} ({r['paper_library_size']}) | "
+            f"{r['mean_length']:.1f} ({r['paper_mean_length']}) | {r['passes']} | "
+            f"{100 * r['success_rate']:.0f} % ({successes}/{r['rollouts']}) | {r['stuck']} | "
+            f"{r['no_match_events']} | {r['paper_outcome']} |"
+        )
+    return "\n".join(lines)
+
+
+def phases_reached(run: Run) -> str:
+    """Where the repetitions got to: how many rollouts reached each phase of each task."""
+    lines = ["| Task | Phases reached (rollouts) |", "|---|---|"]
+    for env_id, report in run.reports.items():
+        phases = ", ".join(f"{p} {n}" for p, n in report["phases_reached"].items())
+        lines.append(f"| {TASK_LABELS[env_id]} | {phases} |")
+    return "\n".join(lines)
+
+
+def fig3(run: Run) -> str:
+    """PSL against S-Learning and 1MM on the paper's three cases (Fig. 3)."""
+    from psl_gym.comparison import compare_learners, sine_case
+
+    _, case1 = load_sequences([run.datasets[LOAD]])
+    _, case2 = load_sequences([run.datasets[DELIVERY]])
+    cases = {
+        "Case 1 (Task 1 demos)": case1,
+        "Case 2 (Task 4 demo)": case2[:1],
+        "Case 3 (sine)": [sine_case(seed=run.seed)],
+    }
+    results = compare_learners(cases, out_dir=run.out_dir)
+    lines = ["| Case | Events | Learner | Training errors | Model size |", "|---|---|---|---|---|"]
+    for result in results:
+        events = len(result.accumulated_errors)
+        lines.append(
+            f"| {result.case} | {events} | {result.learner} | {result.errors} | {result.size} |"
+        )
+    return "\n".join(lines)
+
+
+def demonstration_curve(run: Run, progress: bool) -> str:
+    """PSL's success rate against the number of demonstrations it learned from (Tasks 1-3)."""
+    from psl_gym.evaluation import evaluate_policy_on_env
+
+    curves: dict[str, list[tuple[int, float]]] = {}
+    for env_id in (LOAD, CORRIDOR, UNLOAD):
+        demos, sequences = load_sequences([run.datasets[env_id]])
+        counts = sorted({min(n, len(sequences)) for n in run.scale.curve_counts})
+        curves[env_id] = []
+        for count in counts:
+            agent = train_agent(demos, sequences[:count], run.options)
+            report = evaluate_policy_on_env(
+                env_id, agent, run.scale.curve_rollouts, run.evaluation_seed, progress=progress
+            )
+            curves[env_id].append((count, report["success_rate"]))
+    _plot_curves(curves, run.out_dir / "demonstrations.png", run.scale.curve_rollouts)
+    lines = ["| Task | Demonstrations: success |", "|---|---|"]
+    for env_id, points in curves.items():
+        text = ", ".join(f"{n}: {100 * rate:.0f} %" for n, rate in points)
+        lines.append(f"| {TASK_LABELS[env_id]} | {text} |")
+    return "\n".join(lines)
+
+
+def _plot_curves(curves: dict[str, list[tuple[int, float]]], path: Path, rollouts: int) -> None:
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(6, 4), layout="constrained")
+    ax = figure.subplots()
+    for env_id, points in curves.items():
+        counts, rates = zip(*points, strict=True)
+        ax.plot(counts, [100 * r for r in rates], "o-", label=f"{TASK_LABELS[env_id]} ({env_id})")
+    ax.set_xlabel("demonstrations learned from")
+    ax.set_ylabel(f"PSL success on {rollouts} unseen layouts (%)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    figure.savefig(path, dpi=110)
+
+
+def trajectories(run: Run) -> str:
+    """A demonstration beside a repetition on an unseen layout, per task: markdown images."""
+    from psl_gym.evaluation import plot_demonstration_and_repetition
+
+    lines = []
+    for env_id, agent in run.agents.items():
+        name = f"trajectory-{_task_stem(env_id)}.png"
+        plot_demonstration_and_repetition(
+            run.datasets[env_id], agent, run.out_dir / name, seed=run.evaluation_seed
+        )
+        lines.append(f"![{TASK_LABELS[env_id]}: demonstration and repetition]({name})")
+    return "\n\n".join(lines)
+
+
+def run_baselines(out_dir: Path, datasets: dict[str, list[str]], quick: bool, psl_rows: Any) -> str:
+    """Engineer E's hook: the SB3 baselines (BC, PPO) beside PSL, as markdown.
+
+    ``datasets``: env id -> dataset ids (as :func:`training_sets`); ``psl_rows``: PSL's measured
+    rows per env id so PSL is not trained twice. Skipped with a note when
+    ``psl_gym.agents.baselines`` or Stable-Baselines3 is missing.
+    """
+    import importlib
+
+    from psl_gym.recording import InputError
+
+    try:
+        baselines = importlib.import_module("psl_gym.agents.baselines")
+        baselines.require_sb3()
+    except (ImportError, InputError) as exc:
+        return f"Skipped: the SB3 baselines are not available ({exc})."
+    try:
+        return baselines.baseline_table(
+            datasets, out_dir / "baselines", quick=quick, psl_rows=psl_rows, log=_log
+        )
+    except Exception as exc:  # an optional section: its failure must not lose the PSL results
+        _log(f"the SB3 baselines failed: {type(exc).__name__}: {exc}")
+        return f"Failed: {type(exc).__name__}: {exc}"
+
+
+def _psl_rows(run: Run) -> dict[str, dict[str, Any]]:
+    return {
+        env_id: {
+            "success_rate": report["success_rate"],
+            "successes": report["successes"],
+            "episodes": report["episodes"],
+            "seconds": run.timings.get("table1", 0.0) / max(1, len(run.reports)),
+        }
+        for env_id, report in run.reports.items()
+    }
+
+
+# ------------------------------------------------------------------ the whole run
+
+
+def _log(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def reproduce(
+    out_dir: str | os.PathLike,
+    *,
+    scale: Scale = PAPER_SCALE,
+    options: TrainingOptions | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    baselines: bool | None = None,
+) -> Run:
+    """Run every experiment into ``out_dir`` and write ``report.md``; returns the run."""
+    run = Run(Path(out_dir), scale, options or TrainingOptions(), seed)
+    run.out_dir.mkdir(parents=True, exist_ok=True)
+    with_baselines = scale.baselines if baselines is None else baselines
+    steps: list[tuple[str, str, Callable[[], str]]] = [
+        ("demonstrations", "Demonstrations", lambda: record_demonstrations(run, progress)),
+        ("table1", "Table 1", lambda: table1(run, progress)),
+        ("phases", "Where the repetitions got to", lambda: phases_reached(run)),
+        ("fig3", "Fig. 3: PSL, S-Learning and 1MM", lambda: fig3(run)),
+        ("curve", "Success against demonstrations", lambda: demonstration_curve(run, progress)),
+        ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
+    ]
+    if with_baselines:
+        steps.append(
+            (
+                "baselines",
+                "SB3 baselines",
+                lambda: run_baselines(
+                    run.out_dir, training_sets(run.datasets), True, _psl_rows(run)
+                ),
+            )
+        )
+    started = time.perf_counter()
+    with datasets_in(run.out_dir / "datasets"):
+        for number, (key, title, experiment) in enumerate(steps, start=1):
+            _log(f"[{number}/{len(steps)}] {title} ...")
+            began = time.perf_counter()
+            run.sections[key] = experiment()
+            run.timings[key] = time.perf_counter() - began
+            _log(f"[{number}/{len(steps)}] {title}: {run.timings[key]:.1f} s")
+    run.timings["total"] = time.perf_counter() - started
+    write_report(run, [(key, title) for key, title, _ in steps])
+    return run
+
+
+def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
+    """``report.md``: the tables and figures with the settings and timings of the run."""
+    options, scale = run.options, run.scale
+    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    texts = {
+        "fig3": "![Fig. 3](comparison.png)\n\nPer-event curves: `comparison.csv`.",
+        "curve": f"![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
+        f"trained on the first N demonstrations, {scale.curve_rollouts} unseen layouts.",
+        "table1": "In brackets: the paper's Table 1. Success: "
+        f"{scale.rollouts} rollouts on unseen layouts (seeds from {run.evaluation_seed}); a "
+        "rollout counts as stuck (the paper's 'needed help') after 10 s without moving. "
+        "Agents: `*.agent.json.gz`, rows: `table1.csv`.",
+    }
+    lines = [
+        "# psl-gym reproduction of Billing et al., Predictive Learning from Demonstration",
+        "",
+        f"Run {when} on {machine}; total {run.timings['total']:.0f} s; seed {run.seed}.",
+        f"PSL trained until a pass predicted {100 * options.target_accuracy:.0f} % of the "
+        f"demonstrated {options.criterion} (at most {options.max_passes} passes); fallback "
+        f"where no hypothesis matches: `{options.fallback}`.",
+    ]
+    for key, title in sections:
+        lines += ["", f"## {title}", "", run.sections[key]]
+        if key in texts:
+            lines += ["", texts[key]]
+    lines += ["", "## Timings", "", "| Experiment | Seconds |", "|---|---|"]
+    lines += [f"| {key} | {seconds:.1f} |" for key, seconds in run.timings.items()]
+    path = run.out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+# ------------------------------------------------------------------ command line
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="psl-reproduce", metavar="DIR", help="results folder")
+    parser.add_argument("--quick", action="store_true", help="a much smaller run (under a minute)")
+    parser.add_argument("--seed", type=int, default=0, help="first demonstration seed")
+    parser.add_argument("--rollouts", type=int, default=None, help="evaluation episodes per task")
+    parser.add_argument("--no-baselines", action="store_true", help="skip the SB3 baselines")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    psl = parser.add_argument_group("psl")
+    defaults = TrainingOptions()
+    psl.add_argument("--criterion", choices=["events", "actions"], default=defaults.criterion)
+    psl.add_argument("--target-accuracy", type=float, default=defaults.target_accuracy)
+    psl.add_argument("--max-passes", type=int, default=defaults.max_passes)
+    psl.add_argument("--fallback", choices=["repeat", "stop", "nearest"], default=defaults.fallback)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from psl_gym.cli import CommandError
+    from psl_gym.recording import user_errors
+
+    scale = QUICK_SCALE if args.quick else PAPER_SCALE
+    if args.rollouts is not None:
+        if args.rollouts < 1:
+            raise CommandError(f"--rollouts must be at least 1, got {args.rollouts}")
+        scale = replace(scale, rollouts=args.rollouts, curve_rollouts=args.rollouts)
+    if not 0 < args.target_accuracy <= 1:
+        raise CommandError(f"--target-accuracy must be in (0, 1], got {args.target_accuracy}")
+    if args.max_passes < 1:
+        raise CommandError(f"--max-passes must be at least 1, got {args.max_passes}")
+    options = TrainingOptions(args.criterion, args.target_accuracy, args.max_passes, args.fallback)
+    with user_errors():
+        result = reproduce(
+            args.out,
+            scale=scale,
+            options=options,
+            seed=args.seed,
+            progress=not args.no_progress,
+            baselines=False if args.no_baselines else None,
+        )
+    print(f"wrote {result.out_dir / 'report.md'} in {result.timings['total']:.0f} s")
+    return 0

@@ -1,0 +1,88 @@
+"""psl-gym reproduce: a quick run writes the report, its figures and tables, inside --out only."""
+
+import csv
+import os
+import sys
+
+import pytest
+
+from psl_gym.cli import main
+from psl_gym.reproduce import TASKS, run_baselines
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce") / "results"
+    before = os.environ.get("MINARI_DATASETS_PATH")
+    status = main(["reproduce", "--quick", "--out", str(out), "--no-progress", "--no-baselines"])
+    assert os.environ.get("MINARI_DATASETS_PATH") == before  # restored
+    return status, out
+
+
+def test_a_quick_run_writes_the_report_figures_and_tables(quick_run):
+    status, out = quick_run
+    assert status == 0
+    for name in (
+        "report.md",
+        "comparison.csv",
+        "table1.csv",
+        "comparison.png",
+        "demonstrations.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    for stem in ("load", "corridor", "unload", "delivery"):
+        assert (out / f"trajectory-{stem}.png").stat().st_size > 0
+        assert (out / f"{stem}.agent.json.gz").is_file()
+    datasets = out / "datasets" / "reproduce"
+    assert sorted(p.name for p in datasets.iterdir() if p.is_dir()) == [
+        "corridor-v0",
+        "delivery-v0",
+        "load-v0",
+        "unload-v0",
+    ]
+
+
+def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
+    _, out = quick_run
+    with (out / "table1.csv").open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert [row["env_id"] for row in rows] == list(TASKS)
+    assert [row["paper_library_size"] for row in rows] == ["4049", "30517", "8797", "38029"]
+    for row in rows:
+        assert int(row["training_events"]) > 0 and int(row["library_size"]) > 0
+        assert row["rollouts"] == "3" and 0.0 <= float(row["success_rate"]) <= 1.0
+    # Task 4 learns from every task's demonstrations, so from more events than any one task
+    assert int(rows[3]["training_events"]) > max(int(row["training_events"]) for row in rows[:3])
+    report = (out / "report.md").read_text()
+    for heading in ("## Table 1", "## Fig. 3", "## Success against demonstrations", "## Timings"):
+        assert heading in report
+    for task in ("| Task 1 |", "| Task 2 |", "| Task 3 |", "| Task 4 |"):
+        assert task in report
+    assert "](comparison.png)" in report and "](trajectory-delivery.png)" in report
+
+
+def test_the_fig3_csv_holds_the_three_cases(quick_run):
+    _, out = quick_run
+    with (out / "comparison.csv").open() as stream:
+        cases = {row["case"] for row in csv.DictReader(stream)}
+    assert cases == {"Case 1 (Task 1 demos)", "Case 2 (Task 4 demo)", "Case 3 (sine)"}
+
+
+def test_baselines_are_skipped_with_a_note_when_missing(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "psl_gym.agents.baselines", None)  # not importable
+    note = run_baselines(tmp_path, {}, quick=True, psl_rows={})
+    assert note.startswith("Skipped: the SB3 baselines are not available")
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--rollouts", "0"], "--rollouts must be at least 1"),
+        (["--target-accuracy", "1.5"], "--target-accuracy must be in (0, 1]"),
+        (["--max-passes", "0"], "--max-passes must be at least 1"),
+    ],
+)
+def test_bad_options_are_clear_errors(tmp_path, capsys, argv, message):
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), *argv]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "report.md").exists()
