@@ -34,6 +34,14 @@ N_ENVS = 4
 N_STEPS = 256  # per env and rollout: 1024 env steps per update
 BATCH_SIZE = 256
 N_EPOCHS = 5
+# SB3's defaults (std 1, gamma 0.99, no entropy bonus) learned to spin in place on Task 1 (0 %,
+# no phase past "approach" after 500k steps): with std 1 most actions clip at full speed, the
+# corridor's walls punish them, and standing still wins. A std of 0.37 (log -1), a 20 s horizon
+# (gamma 0.995 at 10 Hz; the tasks last 15-60 s) and a small entropy bonus brought the robot to
+# the loading spot within 150k steps (measured 2026-12-14).
+LOG_STD_INIT = -1.0
+GAMMA = 0.995
+ENT_COEF = 0.01
 
 
 class StageFeatureWrapper(gym.Wrapper):
@@ -65,11 +73,14 @@ def train_ppo(
     env_kwargs: Mapping[str, Any] | None = None,
     history: int = HISTORY_STAGES,
     n_envs: int = N_ENVS,
+    ppo_options: Mapping[str, Any] | None = None,
 ) -> BaselineAgent:
     """Train PPO for ``timesteps`` env steps on ``env_id``, save it to ``out``, return it.
 
     ``agent.training`` records the env, its kwargs, the steps, the episodes finished, the
-    success rate of the last 100 training episodes and the seconds taken.
+    success rate of the last 100 training episodes and the seconds taken. ``ppo_options``
+    go to SB3's ``PPO`` (``policy_kwargs`` merged into ours; the saved agent rebuilds only
+    ``net_arch``, so options that change the network's shape are refused when it is loaded).
     """
     if not isinstance(timesteps, int) or timesteps < 1:
         raise InputError(f"--timesteps must be a whole number >= 1, got {timesteps!r}")
@@ -94,16 +105,18 @@ def train_ppo(
     with torch_threads():
         torch.manual_seed(seed)
         envs = DummyVecEnv([make_one] * n_envs)
+        options = {"n_steps": N_STEPS, "batch_size": BATCH_SIZE, "n_epochs": N_EPOCHS}
+        options |= {"gamma": GAMMA, "ent_coef": ENT_COEF, **(ppo_options or {})}
+        policy_kwargs = {"net_arch": list(NET_ARCH), "log_std_init": LOG_STD_INIT}
+        policy_kwargs |= options.pop("policy_kwargs", {})
         model = PPO(
             "MlpPolicy",
             envs,
-            n_steps=N_STEPS,
-            batch_size=BATCH_SIZE,
-            n_epochs=N_EPOCHS,
-            policy_kwargs={"net_arch": list(NET_ARCH)},
+            policy_kwargs=policy_kwargs,
             seed=seed,
             device="cpu",
             verbose=0,
+            **options,
         )
         model.learn(total_timesteps=timesteps)
         successes = [bool(success) for success in model.ep_success_buffer or ()]
@@ -116,6 +129,7 @@ def train_ppo(
         "episodes": episodes,
         "recent_success_rate": float(np.mean(successes)) if successes else None,
         "n_envs": n_envs,
+        "ppo_options": {k: v for k, v in options.items() if isinstance(v, int | float | str)},
         "seed": seed,
         "seconds": time.perf_counter() - started,
     }
