@@ -62,16 +62,26 @@ def test_the_teacher_only_sends_the_keyboard_commands(max_speed):
     assert {native_speeds(COMMANDS[name], max_speed) for name in ("forward", "stop")} <= used
 
 
-def test_the_teacher_pauses_one_to_two_seconds_after_loading_and_reacts_late_at_the_start():
+def test_the_teacher_pauses_one_to_two_seconds_after_loading_then_reacts():
     env = gym.make("KheperaLoad-v0")
     episode = run_episode(env, make_teacher(env), seed=11, deterministic=True)
     env.close()
     names = [command_name(action, 20) for action in episode.actions]
-    assert names[0] == "stop" and names.index("forward") >= 2  # a reaction time of >= 0.2 s
+    assert names[0] == "slow"  # the cylinder is approached slowly, from the first stage
     loaded = next(k for k, info in enumerate(episode.infos) if info["carrying"])
     spin = next(k for k in range(loaded, len(names)) if names[k].startswith("spin"))
     assert set(names[loaded:spin]) == {"stop"}
-    assert LOAD_PAUSE_S[0] * 10 <= spin - loaded <= LOAD_PAUSE_S[1] * 10 + 4
+    assert LOAD_PAUSE_S[0] * 10 <= spin - loaded <= LOAD_PAUSE_S[1] * 10 + 3
+
+
+def test_starting_after_the_hands_is_a_reaction_of_a_few_hundred_ms():
+    env = gym.make("KheperaUnload-v0")
+    episode = run_episode(env, make_teacher(env), seed=2, deterministic=True)
+    env.close()
+    names = [command_name(action, 20) for action in episode.actions]
+    unloaded = next(k for k, info in enumerate(episode.infos) if info["phase"] == "push")
+    moved = next(k for k in range(unloaded, len(names)) if names[k] != "stop")
+    assert 2 <= moved - unloaded + 1 <= 3  # 0.2-0.3 s
 
 
 def test_predict_takes_one_env_batched_or_not():

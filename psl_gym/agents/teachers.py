@@ -2,24 +2,29 @@
 
 A teacher latches one of the keyboard commands of :mod:`psl_gym.teleop` (forward, slow, turn
 left / right, spin left / right, back, stop), as a person driving the robot would, and changes it
-the way a person does:
+the way a person does. What PSL can learn decides the rules: the same sensor situation should get
+the same command, so wherever a person could go by what the robot senses, the teacher does.
 
-- *What it sees through the robot*: along a corridor it steers on the IR readings thresholded
-  exactly as the PSL agent's encoder thresholds them (the side with the higher level is the
-  nearer wall: steer away from it), and it stops in front of the cylinder or the corner wall when
-  the front sensors read "medium". The same sensor situation thus gets the same command, which is
-  what PSL can learn.
-- *What it sees with its eyes* (the env's privileged state, ``env.unwrapped``): where to slow
-  down, where a corner's turn starts and ends, when the hands have finished loading or unloading,
-  when a spin has come round and how far the cylinder has been pushed.
-- *When*: a new command takes effect a reaction time after the situation that calls for it
-  (``REACTION_S``, drawn per change; pose-triggered commands are anticipated by the mean
-  reaction distance, as a person lets go of a key a little early). After loading it waits one to
-  two seconds before the turn (``LOAD_PAUSE_S``, the paper's Sect. 4.1).
+- *What it sees through the robot* (the IR readings thresholded exactly as the PSL agent's
+  encoder thresholds them): along a corridor it steers away from the side whose level is higher;
+  it stops when the front sensors read "medium" (the cylinder, the corner's wall); it slows
+  down for the unload corner where the right wall ends (the blind pile corridor opens).
+- *What it sees with its eyes* (the env's privileged state, ``env.unwrapped``): the robot's
+  heading along a corridor (it stops steering once the robot points along or away from the wall,
+  and straightens a robot far off course), where a corner's turn starts and ends, when the hands
+  have finished loading or unloading, when a spin has come round, how far the cylinder has been
+  pushed, and whether a stop missed the spot where the hands reach (it backs up, lines up and
+  tries again). The cylinder is approached slowly all the way: the IR sees it only 4 cm off.
+- *When*: changes that react to an event (starting to move after a wait, backing up) take
+  effect a reaction time later (``REACTION_S``, drawn per reaction); steering, stopping at the
+  wall it watches coming and letting go of a spin are anticipated (one stage). After loading it
+  waits one to two seconds before the turn (``LOAD_PAUSE_S``, the paper's Sect. 4.1). The first
+  command is sent at the first stage: a recording starts with the teacher's first key.
 - *Mistakes*: with ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
   and then steers the wrong way along a corridor for a few stages (``MISTAKE_RATE``,
-  ``MISTAKE_S``) and then corrects it by its ordinary rules; the paper notes that such mistakes
-  help the robot recover later. ``deterministic=True`` (evaluation) makes none.
+  ``MISTAKE_S``) and then corrects it by its ordinary rules. As the paper notes, such mistakes
+  help the robot recover: on Task 2 PSL repeats far more laps when the demonstrations contain
+  them. ``deterministic=True`` (evaluation) makes none.
 
 Random draws (reaction times, pauses, push distances, mistakes) come from the teacher's own
 generator, seeded at each episode start from the env's ``np_random``: an episode is fully
@@ -35,19 +40,20 @@ the unload corner is not made easier for PSL (the paper's failure case).
 ...     action, _ = teacher.predict(observation, deterministic=True)
 ...     commands.append(command_name(action, env.unwrapped.max_speed))
 ...     observation, reward, terminated, truncated, info = env.step(action)
->>> commands  # it starts a reaction time after the episode begins
-['stop', 'stop', 'forward', 'forward']
+>>> commands  # towards the cylinder, slowly
+['slow', 'slow', 'slow', 'slow']
 >>> env.close()
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from psl_gym.agents.encoding import CLOSE, MEDIUM, EventEncoder
+from psl_gym.agents.encoding import CLOSE, FAR, MEDIUM, EventEncoder
 from psl_gym.envs.spaces import STAGE_DURATION_S, native_speeds
 from psl_gym.envs.world.hands import angle_difference
 from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
@@ -55,14 +61,13 @@ from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
 from psl_gym.teleop import COMMANDS  # the keyboard's command set: the one definition
 
 REACTION_S = (0.2, 0.3)  # a person's reaction time, drawn per reaction
-REACTIONS_FROM, REACTIONS_TO = ("stop",), ("stop", "back")  # changes that are reactions
+REACTIONS_FROM, REACTIONS_TO = ("stop",), ("back",)  # changes that are reactions
 LOAD_PAUSE_S = (1.0, 2.0)  # after loading, before the turn (the paper's "one or two seconds")
-MISTAKE_RATE = 0.01  # chance per corridor stage of a wrong steer (deterministic=False only)
+MISTAKE_RATE = 0.03  # chance per corridor stage of a wrong steer (not deterministic only)
 MISTAKE_S = (0.2, 0.4)  # how long a wrong steer lasts before the teacher corrects it
 RETRY_AFTER_STAGES = 5  # stopped this long with the hands idle: the stop missed the spot
 RETRY_BACK_STAGES = 6
 LINE_UP_RAD = math.radians(6.0)  # heading error the teacher corrects on the slow approach
-SLOW_DOWN_MM = 130.0  # start of the slow approach, robot centre to the stop spot
 CORNER_TURN_MM = 75.0  # start of a corner's turn: robot centre to the corner, along the heading
 TURN_DONE_RAD = math.radians(22.0)  # a corner's turn ends this short of the new heading
 SPIN_DONE_RAD = math.radians(12.0)  # a spin is let go this short of its heading (it coasts)
@@ -152,6 +157,7 @@ class Teacher:
         self._pending_at: int | None = None  # stage at which a noticed change takes effect
         self._mistake_until = -1
         self.stopped_idle, self.retry_until = 0, -1  # for _approach_stop
+        self.slowing = False
         self._task_begin()
 
     def _reaction_stages(self, old: str, new: str) -> int:
@@ -173,6 +179,8 @@ class Teacher:
             stages = max(1, round(self.rng.uniform(*MISTAKE_S) / STAGE_DURATION_S))
             self._mistake_until, self._pending_at = self.stage + stages - 1, None
             return self.command
+        if self.stage == 1:  # the recording starts as the teacher presses the first key
+            self.command = wanted
         if self._pending_at is None and wanted != self.command:
             self._pending_at = self.stage + self._reaction_stages(self.command, wanted) - 1
         if self._pending_at is not None and self.stage >= self._pending_at:
@@ -227,9 +235,10 @@ class Teacher:
             clockwise = error < 0
         return "spin right" if clockwise else "spin left"
 
-    def _approach_stop(self, spot: Point, heading: float) -> str:
-        """Drive along the corridor to ``spot``: slow and lined up near it, stop when the front
-        reads medium. Stopped where the hands do not come, back up a little and try again."""
+    def _approach_stop(self, spot: Point, heading: float, slow_down: Callable[[], bool]) -> str:
+        """Drive along the corridor to ``spot``; slow down once ``slow_down()`` (a sensor cue)
+        has said so, stop when the front reads medium. Stopped where the hands do not come,
+        back up a little and try again."""
         if self.stage < self.retry_until:
             return "back"
         if self._front_level() >= MEDIUM or _ahead_mm(self.pose, spot, heading) < -30.0:
@@ -241,12 +250,22 @@ class Teacher:
                     return "back"
             return "stop"
         self.stopped_idle = 0
-        if math.dist(self.pose[:2], spot) >= SLOW_DOWN_MM:
-            return self._follow(heading)
+        self.slowing = self.slowing or slow_down()
         error = angle_difference(self.pose[2], heading)
-        if abs(error) > LINE_UP_RAD:  # lining up for the stop, by eye
+        if self.retry_until >= 0 and abs(error) > LINE_UP_RAD:  # a second try: line up by eye
             return "turn right" if error > 0 else "turn left"
-        return "slow"
+        return self._follow(heading, "slow" if self.slowing else "forward")
+
+    def _approach_cylinder(self) -> str:
+        """To the loading spot, slowly all the way: the IR sees the cylinder only 4 cm off."""
+        layout = self.base.layout
+        return self._approach_stop(layout.load_spot, layout.load_heading, lambda: True)
+
+    def _approach_corner(self) -> str:
+        """To the unload corner: slow down where the right wall ends (the pile corridor)."""
+        layout = self.base.layout
+        right_open = lambda: all(self.levels[i] == FAR for i in RIGHT)  # noqa: E731
+        return self._approach_stop(layout.unload_spot, layout.unload_heading, right_open)
 
     # Loading (Tasks 1 and 4): after the hands have put the cylinder on the robot.
     def _loading_begin(self) -> None:
@@ -264,6 +283,7 @@ class Teacher:
             return "stop"
         spin = self._spin_towards(self.base.layout.load_heading + math.pi, clockwise=False)
         self.turned = spin is None
+        self.slowing = False  # the next approach has its own cue
         return spin
 
     # Corridors with corners (Tasks 2 and 4).
@@ -340,7 +360,7 @@ class LoadTeacher(Teacher):
         if world.hands.state != "idle":
             return "stop"
         if not world.carrying:
-            return self._approach_stop(layout.load_spot, layout.load_heading)
+            return self._approach_cylinder()
         return self._turn_after_loading() or self._follow(layout.load_heading + math.pi)
 
 
@@ -362,11 +382,11 @@ class UnloadTeacher(Teacher):
         self._unloading_begin()
 
     def _intend(self) -> str:
-        layout, world = self.base.layout, self.base.world
+        world = self.base.world
         if world.hands.state != "idle":
             return "stop"
         if world.hands.unloads == 0:
-            return self._approach_stop(layout.unload_spot, layout.unload_heading)
+            return self._approach_corner()
         after = self._unload()
         if after is not None:
             return after
@@ -387,18 +407,18 @@ class DeliveryTeacher(Teacher):
         self._unloading_begin()
 
     def _intend(self) -> str:
-        layout, world = self.base.layout, self.base.world
+        world = self.base.world
         if world.hands.state != "idle":
             return "stop"
         if world.hands.loads == 0:
-            return self._approach_stop(layout.load_spot, layout.load_heading)
+            return self._approach_cylinder()
         if world.hands.unloads == 0:
             turning = self._turn_after_loading()
             if turning is not None:
                 return turning
             if self.leg < len(self.legs) - 1:
                 return self._drive_route() or "stop"
-            return self._approach_stop(layout.unload_spot, layout.unload_heading)
+            return self._approach_corner()
         return self._unload() or "stop"
 
 
