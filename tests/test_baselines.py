@@ -202,3 +202,26 @@ def test_the_baselines_command_writes_the_table(wall_dataset, tmp_path, capsys):
     assert main([*argv, "--episodes", "0", "--out", str(out)]) == 2
     assert main(["baselines", "--tasks", FAKE_ID, "--out", str(out)]) == 2
     assert "no teacher demonstrations" in capsys.readouterr().err
+
+
+def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, tmp_path):  # noqa: F811
+    import torch
+
+    path = tmp_path / "ppo.json"
+    options = {
+        "n_steps": 32,
+        "batch_size": 32,
+        "policy_kwargs": {"net_arch": {"pi": [16], "vf": [8]}},
+    }
+    agent = train_ppo(FAKE_ID, path, timesteps=64, n_envs=2, ppo_options=options)
+    assert agent.training["ppo_options"]["n_steps"] == 32 and agent.training["timesteps"] == 64
+    loaded = load_baseline(path)
+    assert loaded.policy.net_arch == {"pi": [16], "vf": [8]}
+    observation = np.full(8, 300.0, np.float32)
+    np.testing.assert_array_equal(
+        agent.predict(observation, deterministic=True)[0],
+        loaded.predict(observation, deterministic=True)[0],
+    )
+    with pytest.raises(InputError, match="activation_fn"):
+        options = {"policy_kwargs": {"activation_fn": torch.nn.ReLU}}
+        train_ppo(FAKE_ID, path, timesteps=64, ppo_options=options)

@@ -11,8 +11,9 @@ its stage history, so a purely reactive network would be handicapped where one I
 two behaviours (stopped in front of the cylinder: wait for the hand, or turn after the 1-2 s
 pause); a 2 s window lets it time that pause. Raw readings, not PSL's 3 levels, let it find its
 own thresholds. The previous action is left out on purpose: with it, BC learns to repeat the last
-command (the "copycat" problem of BC on histories) and never leaves a stop; on Tasks 1-3 it
-succeeded in 0-40 % of 10-20 episodes against 30-70 % without (history 4-20, 2026-12-14).
+command (the "copycat" problem of BC on histories) and never leaves a stop. Measured on Task 1
+(2026-12-14, 7 teacher demos): 0 % of 10 episodes with it and a 0.4 s window; with a 2 s window
+30 % of 20 with it, 50 % without (Task 2: 40 % with, 0.4 s; 70 % without, 2 s).
 Context longer than the window is PSL's own strength; that is part of what the table measures.
 
 Files are psl-gym JSON (``psl_gym.fileio``): the policy's tensors as lists of numbers and the
@@ -211,7 +212,7 @@ class BaselineAgent:
             {
                 "algo": self.algo,
                 "history": self.features.history,
-                "net_arch": list(NET_ARCH),
+                "net_arch": self.policy.net_arch,  # [widths] or {"pi": [...], "vf": [...]}
                 "commands": self.commands,
                 "max_speed": self.max_speed,
                 "training": self.training,
@@ -236,7 +237,7 @@ class BaselineAgent:
         try:
             features = StageFeatures(int(document["history"]))
             commands = document["commands"]
-            policy = make_policy_network(features, commands, list(document["net_arch"]))
+            policy = make_policy_network(features, commands, document["net_arch"])
             tensors = {
                 name: torch.tensor(entry["values"], dtype=torch.float32).reshape(entry["shape"])
                 for name, entry in document["tensors"].items()
@@ -256,18 +257,25 @@ class BaselineAgent:
 
 
 def make_policy_network(
-    features: StageFeatures, commands: Sequence[Any] | None, net_arch: Sequence[int] = NET_ARCH
+    features: StageFeatures,
+    commands: Sequence[Any] | None,
+    net_arch: Sequence[int] | Mapping[str, Sequence[int]] = NET_ARCH,
 ) -> Any:
-    """The SB3 policy both baselines use: Discrete over ``commands`` (BC), else a Box action."""
+    """The SB3 policy both baselines use: Discrete over ``commands`` (BC), else a Box action.
+
+    ``net_arch``: hidden widths, shared by the policy and value networks, or SB3's
+    ``{"pi": [...], "vf": [...]}``."""
     from gymnasium import spaces
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     actions = action_space() if commands is None else spaces.Discrete(len(commands))
     if commands is not None and not commands:
         raise ValueError("a BC policy needs at least one command")
-    return ActorCriticPolicy(
-        features.space(), actions, lambda _: 0.0, net_arch=[int(width) for width in net_arch]
-    )
+    if isinstance(net_arch, Mapping):
+        net_arch = {key: [int(width) for width in net_arch[key]] for key in ("pi", "vf")}
+    else:
+        net_arch = [int(width) for width in net_arch]
+    return ActorCriticPolicy(features.space(), actions, lambda _: 0.0, net_arch=net_arch)
 
 
 def load_baseline(path: str | os.PathLike) -> BaselineAgent:
@@ -275,7 +283,9 @@ def load_baseline(path: str | os.PathLike) -> BaselineAgent:
     return BaselineAgent.load(path)
 
 
-def train_bc(dataset_ids: Sequence[str], out: str | os.PathLike, *, seed: int = 0, **opts: Any):
+def train_bc(
+    dataset_ids: Sequence[str], out: str | os.PathLike, *, seed: int = 0, **opts: Any
+) -> BaselineAgent:
     """Behaviour cloning on Minari datasets, saved to ``out``; see ``psl_gym.agents.bc``."""
     require_sb3()
     from psl_gym.agents import bc
@@ -291,7 +301,7 @@ def train_ppo(
     seed: int = 0,
     env_kwargs: Mapping[str, Any] | None = None,
     **opts: Any,
-):
+) -> BaselineAgent:
     """PPO on the env's reward, saved to ``out``; see :func:`psl_gym.agents.ppo.train_ppo`."""
     require_sb3()
     from psl_gym.agents import ppo

@@ -42,6 +42,7 @@ N_EPOCHS = 5
 LOG_STD_INIT = -1.0
 GAMMA = 0.995
 ENT_COEF = 0.01
+REBUILT_POLICY_KWARGS = {"net_arch", "log_std_init"}  # what a saved agent's file rebuilds
 
 
 class StageFeatureWrapper(gym.Wrapper):
@@ -79,8 +80,8 @@ def train_ppo(
 
     ``agent.training`` records the env, its kwargs, the steps, the episodes finished, the
     success rate of the last 100 training episodes and the seconds taken. ``ppo_options``
-    go to SB3's ``PPO`` (``policy_kwargs`` merged into ours; the saved agent rebuilds only
-    ``net_arch``, so options that change the network's shape are refused when it is loaded).
+    go to SB3's ``PPO``; of ``policy_kwargs`` only ``net_arch`` and ``log_std_init``, which
+    the saved file rebuilds.
     """
     if not isinstance(timesteps, int) or timesteps < 1:
         raise InputError(f"--timesteps must be a whole number >= 1, got {timesteps!r}")
@@ -88,6 +89,9 @@ def train_ppo(
         features = StageFeatures(history)
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    extra = sorted(set((ppo_options or {}).get("policy_kwargs", {})) - REBUILT_POLICY_KWARGS)
+    if extra:
+        raise InputError(f"policy_kwargs {extra} cannot be saved; use net_arch, log_std_init")
     env_kwargs = dict(env_kwargs or {})
     probe = make_env(env_id, **env_kwargs)  # InputError for an unknown id or bad kwargs
     max_speed = int(getattr(probe.unwrapped, "max_speed", 0))
