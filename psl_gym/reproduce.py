@@ -71,7 +71,7 @@ class Scale:
 
     demonstrations: dict[str, int]  # teacher demonstrations per task (Task 4: its own)
     rollouts: int  # evaluation episodes per task (Table 1)
-    curve_counts: tuple[int, ...]  # numbers of demonstrations for the learning curve
+    curve_multiples: tuple[float, ...]  # learning curve: demonstrations as multiples of the above
     curve_rollouts: int
     baselines: bool  # run the SB3 baselines when available
 
@@ -81,14 +81,14 @@ class Scale:
 PAPER_SCALE = Scale(
     demonstrations={LOAD: 7, CORRIDOR: 18, UNLOAD: 9, DELIVERY: 1},
     rollouts=20,
-    curve_counts=(1, 2, 3, 5, 7, 9, 12, 18),
+    curve_multiples=(0.0, 0.5, 1.0, 2.0, 4.0),  # 0: a single demonstration
     curve_rollouts=20,
     baselines=True,
 )
 QUICK_SCALE = Scale(
     demonstrations={LOAD: 2, CORRIDOR: 1, UNLOAD: 2, DELIVERY: 1},
     rollouts=3,
-    curve_counts=(1, 2),
+    curve_multiples=(0.0, 2.0),
     curve_rollouts=2,
     baselines=False,
 )
@@ -101,7 +101,7 @@ class TrainingOptions:
     criterion: str = "events"  # the paper: about 98 % of the demonstrated events
     target_accuracy: float = 0.98
     max_passes: int = 50
-    fallback: str = "repeat"
+    fallback: str = "nearest"  # beyond the paper; the fallback table shows the others
 
 
 @dataclass
@@ -295,13 +295,30 @@ def fig3(run: Run) -> str:
 
 
 def demonstration_curve(run: Run, progress: bool) -> str:
-    """PSL's success rate against the number of demonstrations it learned from (Tasks 1-3)."""
+    """PSL's success rate against the number of demonstrations it learned from (Tasks 1-3).
+
+    The paper-scale demonstrations come first; more teacher demonstrations (on further seeds)
+    extend the curve beyond the paper's amount of data.
+    """
     from psl_gym.evaluation import evaluate_policy_on_env
+    from psl_gym.recording import record_dataset
 
     curves: dict[str, list[tuple[int, float]]] = {}
-    for env_id in (LOAD, CORRIDOR, UNLOAD):
-        demos, sequences = load_sequences([run.datasets[env_id]])
-        counts = sorted({min(n, len(sequences)) for n in run.scale.curve_counts})
+    for index, env_id in enumerate((LOAD, CORRIDOR, UNLOAD)):
+        paper = run.scale.demonstrations[env_id]
+        counts = sorted({max(1, round(m * paper)) for m in run.scale.curve_multiples})
+        extra_id = f"reproduce/{_task_stem(env_id)}-more-v0"
+        if counts[-1] > paper:
+            record_dataset(
+                env_id,
+                extra_id,
+                episodes=counts[-1] - paper,
+                seed=run.seed + index * DEMO_SEED_STRIDE + paper,
+                overwrite=True,
+                progress=progress,
+            )
+        dataset_ids = [run.datasets[env_id]] + ([extra_id] if counts[-1] > paper else [])
+        demos, sequences = load_sequences(dataset_ids)
         curves[env_id] = []
         for count in counts:
             agent = train_agent(demos, sequences[:count], run.options)
@@ -314,6 +331,33 @@ def demonstration_curve(run: Run, progress: bool) -> str:
     for env_id, points in curves.items():
         text = ", ".join(f"{n}: {100 * rate:.0f} %" for n, rate in points)
         lines.append(f"| {TASK_LABELS[env_id]} | {text} |")
+    return "\n".join(lines)
+
+
+def fallbacks(run: Run) -> str:
+    """Each task's agent with every fallback (what it does where no hypothesis matches)."""
+    from psl_gym.agents.psl_agent import FALLBACKS
+    from psl_gym.evaluation import evaluate_policy_on_env
+
+    lines = [
+        "| Task | " + " | ".join(f"`{name}`" for name in FALLBACKS) + " |",
+        "|---|" + "---|" * len(FALLBACKS),
+    ]
+    for env_id, agent in run.agents.items():
+        cells = []
+        chosen = agent.fallback
+        try:
+            for name in FALLBACKS:
+                agent.fallback = name
+                report = evaluate_policy_on_env(
+                    env_id, agent, run.scale.rollouts, run.evaluation_seed
+                )
+                cells.append(
+                    f"{100 * report['success_rate']:.0f} % ({report['stuck_episodes']} stuck)"
+                )
+        finally:
+            agent.fallback = chosen
+        lines.append(f"| {TASK_LABELS[env_id]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -408,6 +452,7 @@ def reproduce(
         ("demonstrations", "Demonstrations", lambda: record_demonstrations(run, progress)),
         ("table1", "Table 1", lambda: table1(run, progress)),
         ("phases", "Where the repetitions got to", lambda: phases_reached(run)),
+        ("fallbacks", "Where PSL has no hypothesis: the fallbacks", lambda: fallbacks(run)),
         ("fig3", "Fig. 3: PSL, S-Learning and 1MM", lambda: fig3(run)),
         ("curve", "Success against demonstrations", lambda: demonstration_curve(run, progress)),
         ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
@@ -443,7 +488,11 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
     texts = {
         "fig3": "![Fig. 3](comparison.png)\n\nPer-event curves: `comparison.csv`.",
         "curve": f"![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
-        f"trained on the first N demonstrations, {scale.curve_rollouts} unseen layouts.",
+        f"trained on the first N demonstrations, {scale.curve_rollouts} unseen layouts; "
+        "beyond the paper-scale ones, more teacher demonstrations on further seeds.",
+        "fallbacks": "The same agents as in Table 1, with each fallback; `repeat` and `stop` "
+        "are the paper's robot (it kept going or waited for help), `nearest` puts the nearest "
+        "known observation in place of an unseen one (a design bias beyond the paper's).",
         "table1": "In brackets: the paper's Table 1. Success: "
         f"{scale.rollouts} rollouts on unseen layouts (seeds from {run.evaluation_seed}); a "
         "rollout counts as stuck (the paper's 'needed help') after 10 s without moving. "

@@ -35,9 +35,12 @@ def test_a_quick_run_writes_the_report_figures_and_tables(quick_run):
         assert (out / f"{stem}.agent.json.gz").is_file()
     datasets = out / "datasets" / "reproduce"
     assert sorted(p.name for p in datasets.iterdir() if p.is_dir()) == [
+        "corridor-more-v0",  # beyond the paper's amount: the learning curve's
         "corridor-v0",
         "delivery-v0",
+        "load-more-v0",
         "load-v0",
+        "unload-more-v0",
         "unload-v0",
     ]
 
@@ -54,7 +57,8 @@ def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     # Task 4 learns from every task's demonstrations, so from more events than any one task
     assert int(rows[3]["training_events"]) > max(int(row["training_events"]) for row in rows[:3])
     report = (out / "report.md").read_text()
-    for heading in ("## Table 1", "## Fig. 3", "## Success against demonstrations", "## Timings"):
+    headings = ("## Table 1", "## Fig. 3", "## Success against demonstrations", "## Timings")
+    for heading in (*headings, "## Where PSL has no hypothesis: the fallbacks"):
         assert heading in report
     for task in ("| Task 1 |", "| Task 2 |", "| Task 3 |", "| Task 4 |"):
         assert task in report
