@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Hashable, Sequence
 from typing import Any
 
 from psl_gym.learners import codec
+from psl_gym.learners.base import SequenceLearner
 from psl_gym.learners.trace import LearnTrace, checked_events
 
 _NOTHING = object()  # never equal to an event
 
 
-class FirstOrderMarkov:
+class FirstOrderMarkov(SequenceLearner):
     """Transition counts ``e_t -> e_{t+1}``; predicts the most frequent successor.
 
     Ties go to the successor seen most recently. Model size = number of edges.
@@ -78,18 +78,6 @@ class FirstOrderMarkov:
             return None
         return self._best.get(checked_events([history[-1]])[0])
 
-    def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
-        """``n`` events ahead, feeding each prediction back; stops early at no prediction."""
-        extended = list(history)
-        predicted: list[Hashable] = []
-        for _ in range(n):
-            event = self.predict(extended)
-            if event is None:
-                break
-            predicted.append(event)
-            extended.append(event)
-        return predicted
-
     def to_dict(self) -> dict[str, Any]:
         """Payload: ``edges`` rows ``[event, successor, count, last seen]`` (event indexes)."""
         table = codec.EventTable()
@@ -126,12 +114,3 @@ class FirstOrderMarkov:
             learner._count(source, target, count, seen)
         learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
         return learner
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write a learner file (see :mod:`psl_gym.learners.codec`), atomically."""
-        codec.save_payload(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> FirstOrderMarkov:
-        """Read a 1MM learner file; ``FileFormatError`` naming the file and the problem."""
-        return codec.from_file(path, {"FirstOrderMarkov": cls})

@@ -13,13 +13,13 @@ in typed arrays (indexed by the hypothesis number), which keeps a large library 
 
 from __future__ import annotations
 
-import os
 from array import array
 from collections.abc import Hashable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from psl_gym.learners import codec
+from psl_gym.learners.base import SequenceLearner
 from psl_gym.learners.trace import LearnTrace, PassResult, checked_events
 
 CONFIDENCE_UPDATES = ("authors", "matching")
@@ -62,7 +62,7 @@ class _Node:
         return node
 
 
-class PSL:
+class PSL(SequenceLearner):
     """Predictive Sequence Learning: a library of hypotheses ``body ⇒ head``.
 
     ``confidence_update="authors"`` (default) changes only the selected hypothesis' counts, as
@@ -308,20 +308,6 @@ class PSL:
             raise
         return None if best is None else self._heads[self._select(best.hyps)]
 
-    def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
-        """``n`` events ahead (Sect. 3.2): append each prediction and predict again.
-
-        Stops early when nothing matches."""
-        extended = list(history)
-        predicted: list[Hashable] = []
-        for _ in range(n):
-            event = self.predict(extended)
-            if event is None:
-                break
-            predicted.append(event)
-            extended.append(event)
-        return predicted
-
     # -- inspection ------------------------------------------------------------------------
 
     def _walk(self) -> Iterator[tuple[tuple, _Node]]:
@@ -424,12 +410,3 @@ class PSL:
         clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
         learner._clock = max([clock, *learner._stamps])
         return learner
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write a learner file (see :mod:`psl_gym.learners.codec`), atomically."""
-        codec.save_payload(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> PSL:
-        """Read a PSL learner file; ``FileFormatError`` naming the file and the problem."""
-        return codec.from_file(path, {"PSL": cls})

@@ -21,11 +21,11 @@ subtree, so a prediction costs O(m²) at most, whatever the library size.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Hashable, Sequence
 from typing import Any
 
 from psl_gym.learners import codec
+from psl_gym.learners.base import SequenceLearner
 from psl_gym.learners.trace import LearnTrace, checked_events
 
 DEFAULT_MAX_LENGTH = 20
@@ -44,7 +44,7 @@ class _Pattern:
         self.best_next: Hashable = None  # the child leading to it
 
 
-class SLearning:
+class SLearning(SequenceLearner):
     """S-Learning with maximum pattern length ``max_length`` (the paper's m).
 
     >>> s = SLearning(max_length=3)
@@ -175,18 +175,6 @@ class SLearning:
             checked_events(history)
             raise
 
-    def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
-        """``n`` events ahead, feeding each prediction back; stops early at no prediction."""
-        extended = list(history)
-        predicted: list[Hashable] = []
-        for _ in range(n):
-            event = self.predict(extended)
-            if event is None:
-                break
-            predicted.append(event)
-            extended.append(event)
-        return predicted
-
     # -- files -----------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
@@ -240,12 +228,3 @@ class SLearning:
             learner._touch(paths[-1], keys[-1])
         learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
         return learner
-
-    def save(self, path: str | os.PathLike) -> None:
-        """Write a learner file (see :mod:`psl_gym.learners.codec`), atomically."""
-        codec.save_payload(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> SLearning:
-        """Read an S-Learning learner file; ``FileFormatError`` naming the file and problem."""
-        return codec.from_file(path, {"SLearning": cls})
