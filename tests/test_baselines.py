@@ -225,3 +225,20 @@ def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, 
     with pytest.raises(InputError, match="activation_fn"):
         options = {"policy_kwargs": {"activation_fn": torch.nn.ReLU}}
         train_ppo(FAKE_ID, path, timesteps=64, ppo_options=options)
+
+
+def test_teacher_datasets_are_recorded_once_at_the_papers_scale(datasets_path):  # noqa: F811
+    pytest.importorskip("psl_gym.agents.teachers", reason="the scripted teachers are not written")
+    from psl_gym.agents.baselines import teacher_datasets
+    from psl_gym.reproduce import PAPER_SCALE
+
+    assert teacher_datasets(["KheperaLoad-v0"], progress=False) == {
+        "KheperaLoad-v0": ["psl-baselines/load-v0"]
+    }
+    dataset = load_dataset("psl-baselines/load-v0")
+    assert dataset.total_episodes == PAPER_SCALE.demonstrations["KheperaLoad-v0"]
+    stamp = (datasets_path / "psl-baselines" / "load-v0").stat().st_mtime_ns
+    teacher_datasets(["KheperaLoad-v0"], progress=False)  # reused, not recorded again
+    assert (datasets_path / "psl-baselines" / "load-v0").stat().st_mtime_ns == stamp
+    with pytest.raises(InputError, match="no teacher demonstrations"):
+        teacher_datasets([FAKE_ID])
