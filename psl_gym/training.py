@@ -124,16 +124,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _baselines() -> Any:
+    import importlib
+
     from psl_gym.cli import CommandError
 
     try:
-        from psl_gym.agents import baselines
+        # import_module, not ``from psl_gym.agents import baselines``: it honours sys.modules
+        return importlib.import_module("psl_gym.agents.baselines")
     except ImportError as exc:
         raise CommandError(
             f"the SB3 baselines are not available ({exc}); "
             "install them with: pip install 'psl-gym[sb3]'"
         ) from None
-    return baselines
 
 
 def run(args: argparse.Namespace) -> int:
