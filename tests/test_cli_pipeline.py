@@ -1,7 +1,6 @@
 """psl-gym record -> train -> evaluate, and every bad input as a message with exit status 2."""
 
 import gzip
-import importlib.util
 import json
 
 import gymnasium as gym
@@ -11,8 +10,6 @@ from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (f
 
 from psl_gym.cli import main
 from psl_gym.recording import DatasetWriter, EpisodeRecorder, load_dataset, record_dataset
-
-HAS_TEACHERS = importlib.util.find_spec("psl_gym.agents.teachers") is not None
 
 
 def run_cli(capsys, *argv):
@@ -108,27 +105,11 @@ def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, ar
     assert err.startswith(f"psl-gym {argv[0]}: ")
 
 
-@pytest.mark.skipif(HAS_TEACHERS, reason="the scripted teachers exist")
-def test_the_teacher_is_a_clear_error_until_it_exists(datasets_path, capsys):  # noqa: F811
-    status, _, err = run_cli(
-        capsys, "record", FAKE_ID, "--episodes", "1", "--dataset", "t-v0", "--no-progress"
-    )
-    assert status == 2 and "scripted teachers are not available" in err
-
-
 REAL_ENVS = ["KheperaLoad-v0", "KheperaCorridor-v0", "KheperaUnload-v0", "KheperaDelivery-v0"]
-
-
-def registered(env_id):
-    import psl_gym  # noqa: F401  (registers the envs)
-
-    return env_id in gym.registry
 
 
 @pytest.mark.parametrize("env_id", REAL_ENVS)
 def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):  # noqa: F811
-    if not registered(env_id):
-        pytest.skip(f"{env_id} is not registered yet")
     record_dataset(
         env_id,
         "khepera-v0",
@@ -146,7 +127,6 @@ def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):
     assert set(map(tuple, commands.tolist())) <= {(10, 10), (5, 5), (0, 0)}
 
 
-@pytest.mark.skipif(not HAS_TEACHERS, reason="the scripted teachers are not written yet")
 def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, capsys):  # noqa: F811
     agent_file = str(tmp_path / "load.json.gz")
     argv = ["record", "KheperaLoad-v0", "--episodes", "3", "--seed", "0", "--dataset", "load-v0"]

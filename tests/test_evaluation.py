@@ -89,12 +89,8 @@ def test_trajectory_plots_are_pngs(tmp_path, wall_agent):
 
 
 def test_a_khepera_that_never_moves_needs_help_in_its_first_phase():
-    import gymnasium as gym
-
     import psl_gym  # noqa: F401  (registers the envs)
 
-    if "KheperaLoad-v0" not in gym.registry:
-        pytest.skip("KheperaLoad-v0 is not registered yet")
     report = evaluate_policy_on_env("KheperaLoad-v0", Constant(0, 0), 2, seed=3, stuck_after_s=1)
     assert report["stuck_episodes"] == 2 and report["success_rate"] == 0
     assert report["phases_reached"] == {"approach": 2} and report["collisions"] == 0
