@@ -90,3 +90,48 @@ def test_an_episode_needs_one_more_observation_than_actions():
 def test_the_encoder_round_trips_through_a_dict():
     encoder = EventEncoder(123.5, 456.0)
     assert EventEncoder.from_dict(encoder.to_dict()) == encoder
+
+
+def test_hysteresis_holds_a_level_until_the_reading_crosses_the_margin():
+    encoder = EventEncoder(200, 500, hysteresis=0.1)  # medium: up at 220, down below 180
+    assert encoder.observation_event([210] * 8) == (MEDIUM,) * 8  # no previous: plain thresholds
+    assert encoder.observation_event([190] * 8, previous=(MEDIUM,) * 8) == (MEDIUM,) * 8
+    assert encoder.observation_event([210] * 8, previous=(FAR,) * 8) == (FAR,) * 8
+    assert encoder.observation_event([179] * 8, previous=(MEDIUM,) * 8) == (FAR,) * 8
+    assert encoder.observation_event([225] * 8, previous=(FAR,) * 8) == (MEDIUM,) * 8
+    assert encoder.observation_event([460] * 8, previous=(CLOSE,) * 8) == (CLOSE,) * 8
+    assert encoder.observation_event([540] * 8, previous=(MEDIUM,) * 8) == (MEDIUM,) * 8
+    assert encoder.observation_event([550] * 8, previous=(FAR,) * 8) == (CLOSE,) * 8
+    assert encoder.observation_event([100] * 8, previous=(CLOSE,) * 8) == (FAR,) * 8
+
+
+def test_a_noisy_reading_near_a_threshold_keeps_one_level_with_hysteresis():
+    flicker = np.array([[190.0] * 8, [212] * 8, [185] * 8, [215] * 8, [240] * 8, [195] * 8])
+    plain = EventEncoder().sequence_levels(flicker)[:, 0].tolist()
+    schmitt = EventEncoder(hysteresis=0.1).sequence_levels(flicker)[:, 0].tolist()
+    assert plain == [FAR, MEDIUM, FAR, MEDIUM, MEDIUM, FAR]
+    assert schmitt == [FAR, FAR, FAR, FAR, MEDIUM, MEDIUM]
+
+
+@given(st.lists(readings, min_size=1, max_size=6), st.sampled_from([0.0, 0.05, 0.15]))
+def test_an_episode_is_encoded_in_order_as_the_agent_encodes_stage_by_stage(rows, margin):
+    encoder = EventEncoder(hysteresis=margin)
+    previous, stepwise = None, []
+    for row in rows:
+        previous = encoder.observation_event(row, previous)
+        stepwise.append(previous)
+    assert [tuple(row) for row in encoder.sequence_levels(rows).tolist()] == stepwise
+    events = encoder.episode_events(rows, np.zeros((len(rows) - 1, 2)), max_speed=20)
+    assert events[0::2] == stepwise
+
+
+@pytest.mark.parametrize("margin", [-0.1, 1.0, 0.5, float("nan")])
+def test_bad_hysteresis_is_refused(margin):
+    with pytest.raises(ValueError, match="hysteresis"):
+        EventEncoder(200, 500, hysteresis=margin)
+
+
+def test_hysteresis_round_trips_and_old_files_have_none():
+    encoder = EventEncoder(180.0, 520.0, 0.12)
+    assert EventEncoder.from_dict(encoder.to_dict()) == encoder
+    assert EventEncoder.from_dict({"medium_threshold": 200, "close_threshold": 500}).hysteresis == 0

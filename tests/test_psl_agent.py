@@ -122,6 +122,22 @@ def test_the_history_is_capped_at_the_longest_hypothesis():
     assert len(memory.history) == longest
 
 
+def test_the_agent_encodes_with_hysteresis_from_its_last_levels_not_the_fallback():
+    agent = PSLAgent(encoder=EventEncoder(200, 500, hysteresis=0.1), fallback="nearest")
+    agent.fit([[Y_FAR, (20, 20), Y_NEAR, (10, 10), Y_NEAR]], target_accuracy=1.0)
+    memory = EnvMemory()
+    for reading in (150, 250, 190, 185):  # medium from 250 on: 190 and 185 stay medium
+        _, memory = agent.act(memory, [reading] * 8)
+        assert memory.levels == (Y_FAR if reading == 150 else Y_NEAR)
+    unseen = [250, 250, 250, 250, 900, 900, 250, 250]  # no hypothesis: "nearest" stands in
+    action, memory = agent.act(memory, unseen)
+    assert action == (10, 10) and memory.no_match == 1  # as after its stand-in, Y_NEAR
+    assert memory.levels == (1, 1, 1, 1, 2, 2, 1, 1)
+    # 480 stays close after close (it would rise to close only from 550 after Y_NEAR's medium)
+    _, memory = agent.act(memory, [250, 250, 250, 250, 480, 480, 250, 250])
+    assert memory.levels == (1, 1, 1, 1, 2, 2, 1, 1)
+
+
 def test_a_state_of_another_batch_size_is_refused():
     _, state = trained_agent().predict(np.array([FAR]))
     with pytest.raises(ValueError, match="state holds 1"):
@@ -130,7 +146,7 @@ def test_a_state_of_another_batch_size_is_refused():
 
 def test_save_and_load_keep_library_encoder_speed_and_spaces(tmp_path):
     agent = trained_agent(
-        encoder=EventEncoder(150, 450),
+        encoder=EventEncoder(150, 450, hysteresis=0.1),
         max_speed=40,
         env_ids=["KheperaLoad-v0"],
         observation_space=observation_space(),

@@ -13,6 +13,15 @@ A Minari episode holds observations ``o_0..o_T`` (``o_0`` from ``reset``) and ac
 so at stage k the agent predicts the action u_k from a history that ends with the observation
 y_{k-1}, as in the paper's Sect. 4 (its first stage is predicted from the reset observation).
 
+Hysteresis (``hysteresis``, a relative margin; 0 turns it off): a sensor's level changes only
+when its reading crosses a threshold by the margin, a Schmitt trigger per sensor. A reading near
+a threshold (a side wall, a stationary hand) then keeps one level instead of flickering with the
+noise, which would break PSL's long matches exactly where it must time a pause. It needs the
+previous observation's levels: an episode is encoded in order, the agent keeps its last levels.
+Off by default. Measured at paper scale with a 0.1 margin (the teacher steering by the same
+levels; 3 demonstration seeds, 80 unseen layouts each): Task 3 34 % -> 56 % of rollouts, but
+Task 1 39 % -> 28 % and Task 2 99 % -> 94 % (2 seeds, 40 each).
+
 >>> encoder = EventEncoder()
 >>> encoder.observation_event([0, 150, 199, 200, 499, 500, 1023, 30])
 (0, 0, 0, 1, 1, 2, 2, 0)
@@ -20,6 +29,9 @@ y_{k-1}, as in the paper's Sect. 4 (its first stage is predicted from the reset 
 [(0, 0, 0, 0, 0, 0, 0, 0), (10, -10), (2, 2, 2, 2, 2, 2, 2, 2)]
 >>> is_action_event((10, -10)), is_action_event((0,) * 8)
 (True, False)
+>>> schmitt = EventEncoder(hysteresis=0.15)  # medium: up from 230, down below 170
+>>> [schmitt.observation_event([210] * 8, previous=(level,) * 8)[0] for level in (FAR, MEDIUM)]
+[0, 1]
 """
 
 from __future__ import annotations
@@ -40,6 +52,7 @@ FAR, MEDIUM, CLOSE = 0, 1, 2
 # cylinder within two centimetres: the paper's "distances of a few centimeters".
 DEFAULT_MEDIUM_THRESHOLD = 200.0  # raw IR reading, inclusive
 DEFAULT_CLOSE_THRESHOLD = 500.0  # raw IR reading, inclusive
+DEFAULT_HYSTERESIS = 0.0  # relative margin around each threshold (module docstring)
 
 ObservationEvent = tuple[int, ...]  # 8 levels in {FAR, MEDIUM, CLOSE}
 ActionEvent = tuple[int, int]  # (left, right) native speed units (8 mm/s each)
@@ -63,6 +76,7 @@ class EventEncoder:
 
     medium_threshold: float = DEFAULT_MEDIUM_THRESHOLD
     close_threshold: float = DEFAULT_CLOSE_THRESHOLD
+    hysteresis: float = DEFAULT_HYSTERESIS
 
     def __post_init__(self) -> None:
         if not 0 < self.medium_threshold < self.close_threshold <= IR_MAX_READING:
@@ -70,9 +84,18 @@ class EventEncoder:
                 f"IR thresholds must satisfy 0 < medium < close <= {IR_MAX_READING}, got "
                 f"medium={self.medium_threshold!r}, close={self.close_threshold!r}"
             )
+        margin = self.hysteresis
+        if not (
+            0 <= margin < 1
+            and self.medium_threshold * (1 + margin) < self.close_threshold * (1 - margin)
+        ):
+            raise ValueError(
+                f"hysteresis must be in [0, 1) and keep the medium band below the close band, "
+                f"got {margin!r} with thresholds {self.medium_threshold!r}, "
+                f"{self.close_threshold!r}"
+            )
 
-    def observation_levels(self, observations: Any) -> np.ndarray:
-        """Levels (0 far, 1 medium, 2 close) of readings shaped ``(..., 8)``."""
+    def _readings(self, observations: Any) -> np.ndarray:
         readings = np.asarray(observations, dtype=np.float64)
         if readings.ndim == 0 or readings.shape[-1] != NUM_IR_SENSORS:
             raise ValueError(
@@ -80,12 +103,44 @@ class EventEncoder:
             )
         if not np.all(np.isfinite(readings)):
             raise ValueError(f"IR readings must be finite, got {observations!r}")
-        levels = (readings >= self.medium_threshold).astype(np.int64)
-        return levels + (readings >= self.close_threshold)
+        return readings
 
-    def observation_event(self, observation: Any) -> ObservationEvent:
-        """The event of one observation (8 raw readings)."""
-        levels = self.observation_levels(observation)
+    def _levels(self, readings: np.ndarray, scale: float) -> np.ndarray:
+        levels = (readings >= self.medium_threshold * scale).astype(np.int64)
+        return levels + (readings >= self.close_threshold * scale)
+
+    def observation_levels(self, observations: Any, previous: Any = None) -> np.ndarray:
+        """Levels (0 far, 1 medium, 2 close) of readings shaped ``(..., 8)``.
+
+        ``previous``: the levels before these readings (hysteresis only); None: the plain
+        thresholds, as for the first observation of an episode.
+        """
+        readings = self._readings(observations)
+        if previous is None or not self.hysteresis:
+            return self._levels(readings, 1.0)
+        # A level rises only past a raised threshold and falls only below a lowered one.
+        rise_to = self._levels(readings, 1.0 + self.hysteresis)
+        fall_to = self._levels(readings, 1.0 - self.hysteresis)
+        return np.clip(np.asarray(previous, dtype=np.int64), rise_to, fall_to)
+
+    def sequence_levels(self, observations: Any) -> np.ndarray:
+        """Levels ``(T, 8)`` of one episode's readings ``(T, 8)``, encoded in order."""
+        readings = self._readings(observations)
+        if readings.ndim != 2:
+            raise ValueError(f"expected a sequence of observations, got shape {readings.shape}")
+        if not self.hysteresis:
+            return self._levels(readings, 1.0)
+        rise_to = self._levels(readings, 1.0 + self.hysteresis)
+        fall_to = self._levels(readings, 1.0 - self.hysteresis)
+        levels = self._levels(readings, 1.0)
+        for index in range(1, len(levels)):
+            levels[index] = np.clip(levels[index - 1], rise_to[index], fall_to[index])
+        return levels
+
+    def observation_event(self, observation: Any, previous: Any = None) -> ObservationEvent:
+        """The event of one observation (8 raw readings); ``previous``: the last event's levels
+        (for hysteresis)."""
+        levels = self.observation_levels(observation, previous)
         if levels.ndim != 1:
             raise ValueError(f"expected one observation, got shape {levels.shape}")
         return tuple(int(level) for level in levels)
@@ -96,7 +151,7 @@ class EventEncoder:
         ``actions`` are the env's normalized actions; ``max_speed`` the env's, to recover the
         native speeds it sent.
         """
-        levels = self.observation_levels(observations)
+        levels = self.sequence_levels(observations)
         actions = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
         if levels.ndim != 2 or len(levels) != len(actions) + 1:
             raise ValueError(
@@ -110,8 +165,17 @@ class EventEncoder:
         return events
 
     def to_dict(self) -> dict[str, float]:
-        return {"medium_threshold": self.medium_threshold, "close_threshold": self.close_threshold}
+        return {
+            "medium_threshold": self.medium_threshold,
+            "close_threshold": self.close_threshold,
+            "hysteresis": self.hysteresis,
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> EventEncoder:
-        return cls(float(data["medium_threshold"]), float(data["close_threshold"]))
+        """The encoder of :meth:`to_dict`; files from before hysteresis existed had none."""
+        return cls(
+            float(data["medium_threshold"]),
+            float(data["close_threshold"]),
+            float(data.get("hysteresis", 0.0)),
+        )

@@ -38,7 +38,13 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from psl_gym.agents.encoding import ActionEvent, Event, EventEncoder, is_action_event
+from psl_gym.agents.encoding import (
+    ActionEvent,
+    Event,
+    EventEncoder,
+    ObservationEvent,
+    is_action_event,
+)
 from psl_gym.envs.spaces import DEFAULT_MAX_SPEED, check_max_speed, normalized_action
 from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
 from psl_gym.learners import PSL, PassResult
@@ -52,11 +58,16 @@ FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has n
 
 @dataclass(frozen=True)
 class EnvMemory:
-    """One env's recent stage history, last action and no-match count (SB3's ``state``)."""
+    """One env's recent stage history, last action and no-match count (SB3's ``state``).
+
+    ``levels``: the last observation as encoded, before any fallback put a known one in its
+    place in the history (the encoder's hysteresis continues from it).
+    """
 
     history: tuple[Event, ...] = ()
     last_action: ActionEvent = STOP
     no_match: int = 0
+    levels: ObservationEvent | None = None
 
 
 class PSLAgent:
@@ -207,8 +218,8 @@ class PSLAgent:
 
     def act(self, memory: EnvMemory, observation: Any) -> tuple[ActionEvent, EnvMemory]:
         """One stage for one env: the native speeds to send and the updated memory."""
-        history = (*memory.history, self.encoder.observation_event(observation))
-        history = history[-self._history_cap :]
+        levels = self.encoder.observation_event(observation, memory.levels)
+        history = (*memory.history, levels)[-self._history_cap :]
         predicted = self.library.predict(history)
         no_match = memory.no_match
         if not is_action_event(predicted):
@@ -225,7 +236,7 @@ class PSLAgent:
         else:
             action = STOP if self.fallback == "stop" else memory.last_action
         history = (*history, action)[-self._history_cap :]
-        return action, EnvMemory(history, action, no_match)
+        return action, EnvMemory(history, action, no_match, levels)
 
     def predict(
         self,

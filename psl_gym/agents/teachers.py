@@ -139,7 +139,8 @@ class Teacher:
         starting = episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0])
         if starting or self._world is None or self._world is not self.base.world:
             self._begin_episode()
-        self.levels = self.encoder.observation_levels(readings.reshape(8))
+        # As the agent encodes: in order, so the encoder's hysteresis sees the last levels.
+        self.levels = self.encoder.observation_levels(readings.reshape(8), self.levels)
         self.stage += 1
         command = self._next_command(deterministic)
         action = np.asarray(COMMANDS[command], dtype=np.float32)
@@ -152,6 +153,7 @@ class Teacher:
         if self._world is None:
             raise RuntimeError("reset the env before asking the teacher for an action")
         self.rng = np.random.default_rng(int(self.base.np_random.integers(2**63)))
+        self.levels: np.ndarray | None = None  # the IR levels of the last observation
         self.stage = 0
         self.command = "stop"  # what the robot is doing (the latched key)
         self._pending_at: int | None = None  # stage at which a noticed change takes effect
