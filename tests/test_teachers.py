@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import psl_gym  # noqa: F401  (registers the envs)
-from psl_gym.agents.teachers import LOAD_PAUSE_S, command_name, make_teacher
+from psl_gym.agents.teachers import command_name, make_teacher
 from psl_gym.envs.spaces import native_speeds
 from psl_gym.evaluation import evaluate_policy_on_env
 from psl_gym.recording import run_episode
@@ -62,16 +62,18 @@ def test_the_teacher_only_sends_the_keyboard_commands(max_speed):
     assert {native_speeds(COMMANDS[name], max_speed) for name in ("forward", "stop")} <= used
 
 
-def test_the_teacher_pauses_one_to_two_seconds_after_loading_then_reacts():
+def test_the_teacher_turns_a_reaction_after_its_hands_left_one_to_two_s_after_placing():
     env = gym.make("KheperaLoad-v0")
     episode = run_episode(env, make_teacher(env), seed=11, deterministic=True)
     env.close()
     names = [command_name(action, 20) for action in episode.actions]
     assert names[0] == "slow"  # the cylinder is approached slowly, from the first stage
+    placed = next(k for k, info in enumerate(episode.infos) if info["hands"] == "placing")
     loaded = next(k for k, info in enumerate(episode.infos) if info["carrying"])
     spin = next(k for k in range(loaded, len(names)) if names[k].startswith("spin"))
-    assert set(names[loaded:spin]) == {"stop"}
-    assert LOAD_PAUSE_S[0] * 10 <= spin - loaded <= LOAD_PAUSE_S[1] * 10 + 3
+    assert set(names[placed:spin]) == {"stop"}
+    assert 2 <= spin - loaded <= 3  # a reaction time (0.2-0.3 s) after the hands left
+    assert 10 <= spin - placed <= 20  # the paper's "one or two seconds" after placing
 
 
 def test_starting_after_the_hands_is_a_reaction_of_a_few_hundred_ms():

@@ -18,8 +18,12 @@ the same command, so wherever a person could go by what the robot senses, the te
 - *When*: changes that react to an event (starting to move after a wait, backing up) take
   effect a reaction time later (``REACTION_S``, drawn per reaction); steering, stopping at the
   wall it watches coming and letting go of a spin are anticipated (one stage). After loading it
-  waits one to two seconds before the turn (``LOAD_PAUSE_S``, the paper's Sect. 4.1). The first
-  command is sent at the first stage: a recording starts with the teacher's first key.
+  starts the turn from what it sees: a reaction time after its hands have left the robot. The
+  hands hold the cylinder on the robot for 1 s first, so the turn key comes 1.2-1.3 s after the
+  cylinder was set on the robot, within the paper's "one or two seconds" (Sect. 4.1); a pause
+  timed from nothing visible (1-2 s after the hands left) was far harder for PSL to repeat
+  (Task 1: 27 % against 45 % of 480 rollouts over six demonstration seeds). The first command
+  is sent at the first stage: a recording starts with the teacher's first key.
 - *Mistakes*: with ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
   and then steers the wrong way along a corridor for a few stages (``MISTAKE_RATE``,
   ``MISTAKE_S``) and then corrects it by its ordinary rules. As the paper notes, such mistakes
@@ -62,7 +66,6 @@ from psl_gym.teleop import COMMANDS  # the keyboard's command set: the one defin
 
 REACTION_S = (0.2, 0.3)  # a person's reaction time, drawn per reaction
 REACTIONS_FROM, REACTIONS_TO = ("stop",), ("back",)  # changes that are reactions
-LOAD_PAUSE_S = (1.0, 2.0)  # after loading, before the turn (the paper's "one or two seconds")
 MISTAKE_RATE = 0.03  # chance per corridor stage of a wrong steer (not deterministic only)
 MISTAKE_S = (0.2, 0.4)  # how long a wrong steer lasts before the teacher corrects it
 RETRY_AFTER_STAGES = 5  # stopped this long with the hands idle: the stop missed the spot
@@ -271,18 +274,13 @@ class Teacher:
 
     # Loading (Tasks 1 and 4): after the hands have put the cylinder on the robot.
     def _loading_begin(self) -> None:
-        self.pause_stages = round(self.rng.uniform(*LOAD_PAUSE_S) / STAGE_DURATION_S)
-        self.loaded_at: int | None = None
         self.turned = False
 
     def _turn_after_loading(self) -> str | None:
-        """Wait one to two seconds, then spin round to the way back; None once turned."""
+        """Spin round to the way back once the hands have gone (starting after a wait is a
+        reaction: ``REACTION_S``); None once turned."""
         if self.turned:
             return None
-        if self.loaded_at is None:
-            self.loaded_at = self.stage
-        if self.stage - self.loaded_at < self.pause_stages:
-            return "stop"
         spin = self._spin_towards(self.base.layout.load_heading + math.pi, clockwise=False)
         self.turned = spin is None
         self.slowing = False  # the next approach has its own cue
