@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -122,6 +123,8 @@ def train_ppo(
             verbose=0,
             **options,
         )
+        # SB3's default logger makes a folder in the temp dir per run even when it logs nothing.
+        model.set_logger(Logger(folder=None, output_formats=[]))
         model.learn(total_timesteps=timesteps)
         successes = [bool(success) for success in model.ep_success_buffer or ()]
         episodes = sum(len(env.get_episode_lengths()) for env in envs.envs)
