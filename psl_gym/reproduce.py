@@ -76,10 +76,14 @@ class Scale:
     baselines: bool  # run the SB3 baselines when available
 
 
-# Task 2's 18 laps of about 29 s each make the paper's ~8.7 min; Tasks 1 and 3 use the paper's
-# counts, Task 4 its one demonstration of the whole task.
+# The paper's minutes of demonstration (its Table 1 training events): Task 2's 18 laps of about
+# 29 s make ~8.7 min; our loading and unloading demonstrations are shorter than the paper's
+# (about 14 s and 11 s against its 22 s and 31 s), so 11 and 24 of them make its 2.6 and 4.6 min
+# (its counts made 1.8 and 1.7 min; the paper's minutes: Task 1 30 % -> 56 %, Task 3 56 % -> 62 %
+# of rollouts, 3 demonstration seeds x 80 unseen layouts). Task 4: its one demonstration of the
+# whole task.
 PAPER_SCALE = Scale(
-    demonstrations={LOAD: 7, CORRIDOR: 18, UNLOAD: 9, DELIVERY: 1},
+    demonstrations={LOAD: 11, CORRIDOR: 18, UNLOAD: 24, DELIVERY: 1},
     rollouts=20,
     curve_multiples=(0.0, 0.5, 1.0, 2.0, 4.0),  # 0: a single demonstration
     curve_rollouts=20,
@@ -102,6 +106,21 @@ class TrainingOptions:
     target_accuracy: float = 0.98
     max_passes: int = 50
     fallback: str = "nearest"  # beyond the paper; the fallback table shows the others
+    hysteresis: float = 0.1  # the encoder's, for the teachers and PSL alike (encoding module)
+
+    def encoder(self) -> Any:
+        """The event encoder the teachers steer by and PSL learns with."""
+        from psl_gym.agents.encoding import EventEncoder
+
+        return EventEncoder(hysteresis=self.hysteresis)
+
+    def teacher(self) -> Callable[[Any], Any]:
+        """A factory of the env's scripted teacher, seeing the IR through :meth:`encoder`."""
+        from functools import partial
+
+        from psl_gym.agents.teachers import make_teacher
+
+        return partial(make_teacher, encoder=self.encoder())
 
 
 @dataclass
@@ -166,6 +185,7 @@ def record_demonstrations(run: Run, progress: bool) -> str:
             dataset_id,
             episodes=run.scale.demonstrations[env_id],
             seed=run.seed + index * DEMO_SEED_STRIDE,
+            agent=run.options.teacher(),
             overwrite=True,
             progress=progress,
         )
@@ -179,13 +199,13 @@ def record_demonstrations(run: Run, progress: bool) -> str:
     return "\n".join(lines)
 
 
-def load_sequences(dataset_ids: Sequence[str]) -> tuple[Any, list[list[Any]]]:
+def load_sequences(dataset_ids: Sequence[str], encoder: Any = None) -> tuple[Any, list[list[Any]]]:
     """The demonstrations of ``dataset_ids`` and each episode's event sequence."""
     from psl_gym.agents.psl_agent import demonstration_events
     from psl_gym.recording import load_demonstrations
 
     demos = load_demonstrations(dataset_ids)
-    return demos, demonstration_events(demos)
+    return demos, demonstration_events(demos, encoder)
 
 
 def train_agent(demos: Any, sequences: list[list[Any]], options: TrainingOptions) -> Any:
@@ -198,6 +218,7 @@ def train_agent(demos: Any, sequences: list[list[Any]], options: TrainingOptions
         observation_space=demos.observation_space,
         action_space=demos.action_space,
         fallback=options.fallback,
+        encoder=options.encoder(),
     )
     agent.fit(
         sequences,
@@ -215,7 +236,7 @@ def table1(run: Run, progress: bool) -> str:
 
     rows = []
     for env_id, dataset_ids in training_sets(run.datasets).items():
-        demos, sequences = load_sequences(dataset_ids)
+        demos, sequences = load_sequences(dataset_ids, run.options.encoder())
         agent = train_agent(demos, sequences, run.options)
         agent.save(run.out_dir / f"{_task_stem(env_id)}.agent.json.gz")
         report = evaluate_policy_on_env(
@@ -277,8 +298,8 @@ def fig3(run: Run) -> str:
     """PSL against S-Learning and 1MM on the paper's three cases (Fig. 3)."""
     from psl_gym.comparison import compare_learners, sine_case
 
-    _, case1 = load_sequences([run.datasets[LOAD]])
-    _, case2 = load_sequences([run.datasets[DELIVERY]])
+    _, case1 = load_sequences([run.datasets[LOAD]], run.options.encoder())
+    _, case2 = load_sequences([run.datasets[DELIVERY]], run.options.encoder())
     cases = {
         "Case 1 (Task 1 demos)": case1,
         "Case 2 (Task 4 demo)": case2[:1],
@@ -314,11 +335,12 @@ def demonstration_curve(run: Run, progress: bool) -> str:
                 extra_id,
                 episodes=counts[-1] - paper,
                 seed=run.seed + index * DEMO_SEED_STRIDE + paper,
+                agent=run.options.teacher(),
                 overwrite=True,
                 progress=progress,
             )
         dataset_ids = [run.datasets[env_id]] + ([extra_id] if counts[-1] > paper else [])
-        demos, sequences = load_sequences(dataset_ids)
+        demos, sequences = load_sequences(dataset_ids, run.options.encoder())
         curves[env_id] = []
         for count in counts:
             agent = train_agent(demos, sequences[:count], run.options)
@@ -504,7 +526,8 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         f"Run {when} on {machine}; total {run.timings['total']:.0f} s; seed {run.seed}.",
         f"PSL trained until a pass predicted {100 * options.target_accuracy:.0f} % of the "
         f"demonstrated {options.criterion} (at most {options.max_passes} passes); fallback "
-        f"where no hypothesis matches: `{options.fallback}`.",
+        f"where no hypothesis matches: `{options.fallback}`; IR encoder hysteresis "
+        f"{options.hysteresis:g} (teachers and PSL).",
     ]
     for key, title in sections:
         lines += ["", f"## {title}", "", run.sections[key]]
@@ -533,6 +556,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     psl.add_argument("--target-accuracy", type=float, default=defaults.target_accuracy)
     psl.add_argument("--max-passes", type=int, default=defaults.max_passes)
     psl.add_argument("--fallback", choices=["repeat", "stop", "nearest"], default=defaults.fallback)
+    psl.add_argument(
+        "--hysteresis",
+        type=float,
+        default=defaults.hysteresis,
+        help="the IR encoder's relative margin (0: plain thresholds)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -550,7 +579,11 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--target-accuracy must be in (0, 1], got {args.target_accuracy}")
     if args.max_passes < 1:
         raise CommandError(f"--max-passes must be at least 1, got {args.max_passes}")
-    options = TrainingOptions(args.criterion, args.target_accuracy, args.max_passes, args.fallback)
+    if not 0 <= args.hysteresis < 1:
+        raise CommandError(f"--hysteresis must be in [0, 1), got {args.hysteresis}")
+    options = TrainingOptions(
+        args.criterion, args.target_accuracy, args.max_passes, args.fallback, args.hysteresis
+    )
     with user_errors():
         result = reproduce(
             args.out,

@@ -65,6 +65,16 @@ def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     assert "](comparison.png)" in report and "](trajectory-delivery.png)" in report
 
 
+def test_the_agents_keep_the_encoder_the_teachers_steered_by(quick_run):
+    from psl_gym.agents import PSLAgent
+    from psl_gym.reproduce import TrainingOptions
+
+    _, out = quick_run
+    agent = PSLAgent.load(out / "load.agent.json.gz")
+    assert agent.encoder == TrainingOptions().encoder() and agent.encoder.hysteresis == 0.1
+    assert "IR encoder hysteresis 0.1 (teachers and PSL)" in (out / "report.md").read_text()
+
+
 def test_the_fig3_csv_holds_the_three_cases(quick_run):
     _, out = quick_run
     with (out / "comparison.csv").open() as stream:
@@ -84,6 +94,7 @@ def test_baselines_are_skipped_with_a_note_when_missing(tmp_path, monkeypatch):
         (["--rollouts", "0"], "--rollouts must be at least 1"),
         (["--target-accuracy", "1.5"], "--target-accuracy must be in (0, 1]"),
         (["--max-passes", "0"], "--max-passes must be at least 1"),
+        (["--hysteresis", "1.5"], "--hysteresis must be in [0, 1)"),
     ],
 )
 def test_bad_options_are_clear_errors(tmp_path, capsys, argv, message):

@@ -18,9 +18,11 @@ when its reading crosses a threshold by the margin, a Schmitt trigger per sensor
 a threshold (a side wall, a stationary hand) then keeps one level instead of flickering with the
 noise, which would break PSL's long matches exactly where it must time a pause. It needs the
 previous observation's levels: an episode is encoded in order, the agent keeps its last levels.
-Off by default. Measured at paper scale with a 0.1 margin (the teacher steering by the same
-levels; 3 demonstration seeds, 80 unseen layouts each): Task 3 34 % -> 56 % of rollouts, but
-Task 1 39 % -> 28 % and Task 2 99 % -> 94 % (2 seeds, 40 each).
+Off by default (a demonstrator may switch at the plain thresholds); ``psl-gym reproduce`` uses
+0.1, about the IR noise (+-10 %). Measured there (its teachers steering by the same levels; the
+paper's minutes of demonstration; 6 demonstration seeds x 80 unseen layouts): Task 3 43 % ->
+57 % of rollouts, Task 1 52 % -> 56 %, Task 2 94 % either way (4 seeds x 40). With the paper's
+demonstration counts (our demos are shorter) it helped Task 3 as much but cost Task 1 11 points.
 
 >>> encoder = EventEncoder()
 >>> encoder.observation_event([0, 150, 199, 200, 499, 500, 1023, 30])
