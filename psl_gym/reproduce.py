@@ -34,6 +34,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from psl_gym.agents.encoding import DEFAULT_HYSTERESIS
+from psl_gym.agents.psl_agent import DEFAULT_FALLBACK
+
 LOAD, CORRIDOR, UNLOAD, DELIVERY = (
     "KheperaLoad-v0",
     "KheperaCorridor-v0",
@@ -105,8 +108,8 @@ class TrainingOptions:
     criterion: str = "events"  # the paper: about 98 % of the demonstrated events
     target_accuracy: float = 0.98
     max_passes: int = 50
-    fallback: str = "nearest"  # beyond the paper; the fallback table shows the others
-    hysteresis: float = 0.1  # the encoder's, for the teachers and PSL alike (encoding module)
+    fallback: str = DEFAULT_FALLBACK  # beyond the paper; the fallback table shows the others
+    hysteresis: float = DEFAULT_HYSTERESIS  # the encoder's, for the teachers and PSL alike
 
     def encoder(self) -> Any:
         """The event encoder the teachers steer by and PSL learns with."""

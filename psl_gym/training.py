@@ -12,7 +12,12 @@ import argparse
 import json
 from typing import Any
 
-from psl_gym.agents.encoding import DEFAULT_CLOSE_THRESHOLD, DEFAULT_MEDIUM_THRESHOLD
+from psl_gym.agents.encoding import (
+    DEFAULT_CLOSE_THRESHOLD,
+    DEFAULT_HYSTERESIS,
+    DEFAULT_MEDIUM_THRESHOLD,
+)
+from psl_gym.agents.psl_agent import DEFAULT_FALLBACK, FALLBACKS
 from psl_gym.recording import add_env_kwargs_argument
 
 
@@ -48,7 +53,8 @@ def train_psl(
     max_passes: int = 50,
     max_length: int | None = None,
     criterion: str = "events",
-    fallback: str = "repeat",
+    fallback: str = DEFAULT_FALLBACK,
+    hysteresis: float = DEFAULT_HYSTERESIS,
 ) -> Any:
     """Train, save to ``out`` and return a :class:`~psl_gym.agents.PSLAgent`.
 
@@ -62,7 +68,7 @@ def train_psl(
     if not 0 < target_accuracy <= 1:
         raise InputError(f"the target accuracy must be in (0, 1], got {target_accuracy}")
     try:
-        encoder = EventEncoder(medium_threshold, close_threshold)
+        encoder = EventEncoder(medium_threshold, close_threshold, hysteresis)
         # a dry run on no data checks every option before the datasets are read
         learner = PSL(max_length=max_length)
         PSLAgent(learner, encoder=encoder, fallback=fallback).fit(
@@ -110,8 +116,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     psl.add_argument(
         "--fallback",
-        choices=["repeat", "stop", "nearest"],
-        default="repeat",
+        choices=list(FALLBACKS),
+        default=DEFAULT_FALLBACK,
         help="what the agent does where no hypothesis matches (see psl_gym.agents.psl_agent)",
     )
     psl.add_argument(
@@ -119,6 +125,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     psl.add_argument(
         "--close-threshold", type=float, default=DEFAULT_CLOSE_THRESHOLD, metavar="READING"
+    )
+    psl.add_argument(
+        "--hysteresis",
+        type=float,
+        default=DEFAULT_HYSTERESIS,
+        metavar="MARGIN",
+        help="the IR encoder's relative margin (0: plain thresholds); record with the same",
     )
     parser.add_argument("--json", action="store_true", help="print the statistics as JSON")
 
@@ -172,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
             max_length=args.max_length,
             criterion=args.criterion,
             fallback=args.fallback,
+            hysteresis=args.hysteresis,
         )
     stats = agent.statistics()
     if args.json:

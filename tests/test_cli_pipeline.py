@@ -52,6 +52,7 @@ def test_train_json_reports_table_1(datasets_path, tmp_path, capsys):  # noqa: F
     status, out, _ = run_cli(
         capsys, "train", "wall-v0", "--out", str(tmp_path / "a.json"), "--json",
         "--criterion", "actions", "--env", FAKE_ID,
+        "--hysteresis", "0",  # DriveToWall switches at the plain thresholds
     )  # fmt: skip
     stats = json.loads(out)
     assert status == 0 and stats["final_action_accuracy"] >= 0.98

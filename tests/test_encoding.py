@@ -107,7 +107,7 @@ def test_hysteresis_holds_a_level_until_the_reading_crosses_the_margin():
 
 def test_a_noisy_reading_near_a_threshold_keeps_one_level_with_hysteresis():
     flicker = np.array([[190.0] * 8, [212] * 8, [185] * 8, [215] * 8, [240] * 8, [195] * 8])
-    plain = EventEncoder().sequence_levels(flicker)[:, 0].tolist()  # the default: none
+    plain = EventEncoder(hysteresis=0).sequence_levels(flicker)[:, 0].tolist()
     schmitt = EventEncoder(hysteresis=0.1).sequence_levels(flicker)[:, 0].tolist()
     assert plain == [FAR, MEDIUM, FAR, MEDIUM, MEDIUM, FAR]
     assert schmitt == [FAR, FAR, FAR, FAR, MEDIUM, MEDIUM]

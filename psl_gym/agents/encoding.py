@@ -18,13 +18,13 @@ when its reading crosses a threshold by the margin, a Schmitt trigger per sensor
 a threshold (a side wall, a stationary hand) then keeps one level instead of flickering with the
 noise, which would break PSL's long matches exactly where it must time a pause. It needs the
 previous observation's levels: an episode is encoded in order, the agent keeps its last levels.
-Off by default (a demonstrator may switch at the plain thresholds); ``psl-gym reproduce`` uses
-0.1, about the IR noise (+-10 %). Measured there (its teachers steering by the same levels; the
+The default margin, 0.1, is about the IR noise (+-10 %); ``hysteresis=0`` gives the plain
+thresholds. Measured in ``psl-gym reproduce`` (its teachers steering by the same levels; the
 paper's minutes of demonstration; 6 demonstration seeds x 80 unseen layouts): Task 3 43 % ->
 57 % of rollouts, Task 1 52 % -> 56 %, Task 2 94 % either way (4 seeds x 40). With the paper's
 demonstration counts (our demos are shorter) it helped Task 3 as much but cost Task 1 11 points.
 
->>> encoder = EventEncoder()
+>>> encoder = EventEncoder(hysteresis=0)
 >>> encoder.observation_event([0, 150, 199, 200, 499, 500, 1023, 30])
 (0, 0, 0, 1, 1, 2, 2, 0)
 >>> encoder.episode_events([[0] * 8, [600] * 8], [[0.5, -0.5]], max_speed=20)
@@ -54,7 +54,7 @@ FAR, MEDIUM, CLOSE = 0, 1, 2
 # cylinder within two centimetres: the paper's "distances of a few centimeters".
 DEFAULT_MEDIUM_THRESHOLD = 200.0  # raw IR reading, inclusive
 DEFAULT_CLOSE_THRESHOLD = 500.0  # raw IR reading, inclusive
-DEFAULT_HYSTERESIS = 0.0  # relative margin around each threshold (module docstring)
+DEFAULT_HYSTERESIS = 0.1  # relative margin around each threshold (module docstring)
 
 ObservationEvent = tuple[int, ...]  # 8 levels in {FAR, MEDIUM, CLOSE}
 ActionEvent = tuple[int, int]  # (left, right) native speed units (8 mm/s each)

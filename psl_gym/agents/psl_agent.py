@@ -8,13 +8,15 @@ Fallback: when PSL predicts nothing (no hypothesis matches: an observation never
 demonstrations, the paper's "situations where it had no training data") or predicts a
 non-action event, the agent counts a *no-match* and, by ``fallback``:
 
-- ``"repeat"`` (default): repeats its last action (stop, ``(0, 0)``, at an episode's first
+- ``"repeat"``: repeats its last action (stop, ``(0, 0)``, at an episode's first
   stage). This keeps the robot moving into known situations, where stopping would freeze it in
   front of the unknown observation for good.
 - ``"stop"``: sends ``(0, 0)``, waiting for help as the paper's robot sometimes needed.
 - ``"nearest"``: puts the known observation nearest to the unseen one (fewest level steps over
   the 8 sensors; ties: the smallest event) in its place in the history and predicts again,
-  repeating the last action only if that fails too. This is a design bias beyond the paper's.
+  repeating the last action only if that fails too. This is a design bias beyond the paper's,
+  and the default: in ``psl-gym reproduce`` (its fallback table) ``repeat`` and ``stop`` leave
+  the robot stuck in most Task 2 rollouts, where ``nearest`` completes nearly all of them.
 
 It follows Stable-Baselines3's ``predict`` so ``evaluate_policy`` works unchanged: batched
 observations ``(n, 8)`` carry one :class:`EnvMemory` per env in ``state``; ``episode_start``
@@ -54,6 +56,7 @@ AGENT_FILE_VERSION = 1
 STOP: ActionEvent = (0, 0)
 CRITERIA = ("events", "actions")  # what the training criterion counts
 FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
+DEFAULT_FALLBACK = "nearest"
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,7 @@ class PSLAgent:
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
         training: dict[str, Any] | None = None,
-        fallback: str = "repeat",
+        fallback: str = DEFAULT_FALLBACK,
     ) -> None:
         if fallback not in FALLBACKS:
             raise ValueError(f"fallback must be one of {FALLBACKS}, got {fallback!r}")
@@ -110,7 +113,7 @@ class PSLAgent:
         max_passes: int = 50,
         max_length: int | None = None,
         criterion: str = "events",
-        fallback: str = "repeat",
+        fallback: str = DEFAULT_FALLBACK,
     ) -> PSLAgent:
         """Train on every episode of the Minari datasets ``dataset_ids`` (each its own sequence)."""
         from psl_gym.recording import load_demonstrations
