@@ -1,6 +1,6 @@
 """The SB3 baselines: stage inputs, BC and PPO training, safe files, the CLI, the comparison table.
 
-A tiny stand-in env (test_recording's corridor with a wall) keeps every test to seconds.
+A tiny stand-in env (tests/helpers.py: a corridor with a wall) keeps every test to seconds.
 """
 
 import gzip
@@ -11,7 +11,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (fixture)
+from helpers import FAKE_ID, DriveToWall
 
 from psl_gym.agents.baselines import (
     BaselineAgent,
@@ -33,7 +33,7 @@ pytest.importorskip("torch", reason="torch is not installed")
 
 
 @pytest.fixture()
-def wall_dataset(datasets_path):  # noqa: F811
+def wall_dataset(datasets_path):
     record_dataset(FAKE_ID, "wall-v0", episodes=3, seed=0, agent=DriveToWall(), progress=False)
     return "wall-v0"
 
@@ -131,7 +131,7 @@ def test_train_and_evaluate_bc_and_ppo_through_the_cli(wall_dataset, tmp_path, c
     assert ppo.algo == "ppo" and ppo.commands is None and ppo.training["timesteps"] >= 300
 
 
-def test_ppo_sees_what_the_agent_builds(datasets_path, tmp_path):  # noqa: F811
+def test_ppo_sees_what_the_agent_builds(datasets_path, tmp_path):
     from psl_gym.agents.ppo import StageFeatureWrapper
 
     features = StageFeatures(3)
@@ -204,7 +204,7 @@ def test_the_baselines_command_writes_the_table(wall_dataset, tmp_path, capsys):
     assert "no teacher demonstrations" in capsys.readouterr().err
 
 
-def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, tmp_path):  # noqa: F811
+def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, tmp_path):
     import torch
 
     path = tmp_path / "ppo.json"
@@ -227,7 +227,7 @@ def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, 
         train_ppo(FAKE_ID, path, timesteps=64, ppo_options=options)
 
 
-def test_teacher_datasets_are_recorded_once_at_the_papers_scale(datasets_path):  # noqa: F811
+def test_teacher_datasets_are_recorded_once_at_the_papers_scale(datasets_path):
     pytest.importorskip("psl_gym.agents.teachers", reason="the scripted teachers are not written")
     from psl_gym.agents.baselines import teacher_datasets
     from psl_gym.reproduce import PAPER_SCALE

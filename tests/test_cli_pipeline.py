@@ -6,7 +6,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (fixture)
+from helpers import FAKE_ID, DriveToWall
 
 from psl_gym.cli import main
 from psl_gym.recording import DatasetWriter, EpisodeRecorder, load_dataset, record_dataset
@@ -18,7 +18,7 @@ def run_cli(capsys, *argv):
     return status, out, err
 
 
-def test_train_then_evaluate_then_record_with_the_agent(datasets_path, tmp_path, capsys):  # noqa: F811
+def test_train_then_evaluate_then_record_with_the_agent(datasets_path, tmp_path, capsys):
     record_dataset(FAKE_ID, "wall-v0", episodes=3, seed=0, agent=DriveToWall(), progress=False)
     agent_file = tmp_path / "wall.agent.json.gz"
     status, out, _ = run_cli(capsys, "train", "wall-v0", "--out", str(agent_file))
@@ -47,7 +47,7 @@ def test_train_then_evaluate_then_record_with_the_agent(datasets_path, tmp_path,
     assert load_dataset("rep-v0").recover_environment().spec.id == FAKE_ID
 
 
-def test_train_json_reports_table_1(datasets_path, tmp_path, capsys):  # noqa: F811
+def test_train_json_reports_table_1(datasets_path, tmp_path, capsys):
     record_dataset(FAKE_ID, "wall-v0", episodes=2, agent=DriveToWall(), progress=False)
     status, out, _ = run_cli(
         capsys, "train", "wall-v0", "--out", str(tmp_path / "a.json"), "--json",
@@ -94,7 +94,7 @@ def corrupt_agent(path):
          "cannot load agent"),
     ],
 )  # fmt: skip
-def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, argv, message):  # noqa: F811
+def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, argv, message):
     record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
     cartpole_dataset()
     agent = tmp_path / "good.json"
@@ -110,7 +110,7 @@ REAL_ENVS = ["KheperaLoad-v0", "KheperaCorridor-v0", "KheperaUnload-v0", "Kheper
 
 
 @pytest.mark.parametrize("env_id", REAL_ENVS)
-def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):  # noqa: F811
+def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):
     record_dataset(
         env_id,
         "khepera-v0",
@@ -128,7 +128,7 @@ def test_a_khepera_recording_keeps_spec_infos_and_kwargs(datasets_path, env_id):
     assert set(map(tuple, commands.tolist())) <= {(10, 10), (5, 5), (0, 0)}
 
 
-def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, capsys):  # noqa: F811
+def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, capsys):
     agent_file = str(tmp_path / "load.json.gz")
     argv = ["record", "KheperaLoad-v0", "--episodes", "3", "--seed", "0", "--dataset", "load-v0"]
     assert run_cli(capsys, *argv, "--no-progress")[0] == 0
@@ -141,7 +141,7 @@ def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, 
     assert "approach" in report["phases_reached"]
 
 
-def test_bc_and_ppo_go_to_the_baselines_module(datasets_path, tmp_path, capsys, monkeypatch):  # noqa: F811
+def test_bc_and_ppo_go_to_the_baselines_module(datasets_path, tmp_path, capsys, monkeypatch):
     import sys
     import types
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from helpers import FAKE_ID, DriveToWall
 from PIL import Image
-from test_recording import FAKE_ID, DriveToWall, datasets_path  # noqa: F401  (fixture)
 
 from psl_gym.agents import PSLAgent
 from psl_gym.envs.spaces import action_space
@@ -27,7 +27,7 @@ class Constant:
 
 
 @pytest.fixture()
-def wall_agent(datasets_path):  # noqa: F811
+def wall_agent(datasets_path):
     record_dataset(FAKE_ID, "wall-v0", episodes=3, seed=0, agent=DriveToWall(), progress=False)
     return PSLAgent.from_datasets(["wall-v0"])
 
@@ -43,14 +43,14 @@ def test_the_trained_agent_repeats_the_task_on_unseen_seeds(wall_agent):
     assert len(first["poses"]) == first["steps"] + 1 and first["final_phase"] == "done"
 
 
-def test_a_robot_that_never_moves_is_stuck_and_stopped(datasets_path):  # noqa: F811
+def test_a_robot_that_never_moves_is_stuck_and_stopped(datasets_path):
     report = evaluate_policy_on_env(FAKE_ID, Constant(0, 0), episodes=2, seed=0, stuck_after_s=2)
     assert report["success_rate"] == 0 and report["stuck_episodes"] == 2
     assert [e["steps"] for e in report["per_episode"]] == [20, 20]  # 2 s at 10 Hz
     assert report["no_match_events"] is None  # not an agent that counts fallbacks
 
 
-def test_pushing_into_the_wall_is_a_collision_and_stuck(datasets_path):  # noqa: F811
+def test_pushing_into_the_wall_is_a_collision_and_stuck(datasets_path):
     report = evaluate_policy_on_env(FAKE_ID, Constant(1, 1), episodes=1, seed=0, stuck_after_s=3)
     assert report["collisions"] == 1 and report["episodes_with_collisions"] == 1
     assert report["stuck_episodes"] == 1 and report["success_rate"] == 0

@@ -3,7 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from test_recording import FAKE_ID, datasets_path  # noqa: F401  (fixture)
+from helpers import FAKE_ID
 
 from psl_gym.cli import main
 from psl_gym.recording import DatasetWriter, dataset_exists, load_dataset
@@ -23,7 +23,7 @@ def press(*keys):
 
 
 @pytest.fixture()
-def session(datasets_path):  # noqa: F811
+def session(datasets_path):
     env = gym.make(FAKE_ID, render_mode="rgb_array")
     made = TeleopSession(env, DatasetWriter("keys-v0", env), seed=3, fps=0)
     pygame.event.clear()
@@ -75,7 +75,7 @@ def test_every_command_has_a_key():
     assert all(-1 <= v <= 1 for pair in COMMANDS.values() for v in pair)
 
 
-def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, capsys):  # noqa: F811
+def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, capsys):
     pygame.display.init()
     press(pygame.K_UP, pygame.K_RETURN)
     status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1", "--fps", "0"])
@@ -85,7 +85,7 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
     assert status == 2 and "already exists" in capsys.readouterr().err
 
 
-def test_the_khepera_arena_is_shown_and_driven(datasets_path):  # noqa: F811
+def test_the_khepera_arena_is_shown_and_driven(datasets_path):
     import psl_gym  # noqa: F401  (registers the envs)
 
     if "KheperaLoad-v0" not in gym.registry:
