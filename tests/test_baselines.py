@@ -228,7 +228,6 @@ def test_ppo_options_reach_sb3_and_the_file_rebuilds_the_network(datasets_path, 
 
 
 def test_teacher_datasets_are_recorded_once_at_the_papers_scale(datasets_path):
-    pytest.importorskip("psl_gym.agents.teachers", reason="the scripted teachers are not written")
     from psl_gym.agents.baselines import teacher_datasets
     from psl_gym.reproduce import PAPER_SCALE
 

@@ -46,16 +46,10 @@ def _stopped(robot):
     return robot.last_speed_command == (0, 0)
 
 
-def _sim_env_or_skip(env_id="KheperaLoad-v0"):
-    if env_id not in gym.registry:
-        pytest.skip(f"{env_id} is not registered yet (the simulated envs)")
-    return gym.make(env_id)
-
-
 def test_spaces_are_the_simulated_envs(env):
     assert env.observation_space == spaces.observation_space()
     assert env.action_space == spaces.action_space()
-    sim = _sim_env_or_skip()
+    sim = gym.make("KheperaLoad-v0")
     assert env.observation_space == sim.observation_space
     assert env.action_space == sim.action_space
     sim.close()
@@ -84,7 +78,7 @@ def test_info_has_the_simulated_envs_keys_from_reset_on(env):
     assert sim_keys <= set(step_info)
     assert {"stage_overrun_s", "serial_s"} <= set(step_info)
     assert np.isnan(step_info["pose"]).all()  # no odometry asked for
-    sim = _sim_env_or_skip()
+    sim = gym.make("KheperaLoad-v0")
     _, sim_info = sim.reset(seed=0)
     sim.close()
     assert set(step_info) - set(sim_info) == {"stage_overrun_s", "serial_s"}
@@ -272,7 +266,7 @@ def psl_agent():
     """A PSL agent trained on a short demonstration in the simulated KheperaLoad-v0."""
     from psl_gym.agents import PSLAgent
 
-    sim = _sim_env_or_skip("KheperaLoad-v0")
+    sim = gym.make("KheperaLoad-v0")
     agent = PSLAgent(
         env_ids=["KheperaLoad-v0"],
         observation_space=sim.observation_space,
@@ -289,7 +283,6 @@ def simulated_robot():
     """A virtual robot backed by KheperaLoad-v0's world, as ``psl-gym virtual-robot`` runs."""
     from psl_gym.envs.hardware.virtual_robot import make_world
 
-    _sim_env_or_skip("KheperaLoad-v0")
     world, backing_env = make_world("KheperaLoad-v0", seed=0)
     with VirtualRobot(world) as robot:
         yield robot

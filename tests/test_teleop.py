@@ -88,8 +88,6 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
 def test_the_khepera_arena_is_shown_and_driven(datasets_path):
     import psl_gym  # noqa: F401  (registers the envs)
 
-    if "KheperaLoad-v0" not in gym.registry:
-        pytest.skip("KheperaLoad-v0 is not registered yet")
     env = gym.make("KheperaLoad-v0", render_mode="rgb_array")
     session = TeleopSession(env, DatasetWriter("khepera-v0", env), seed=0, fps=0)
     pygame.event.clear()

@@ -297,17 +297,7 @@ def test_the_command_line_prints_the_port_first():
         process.wait(timeout=10)
 
 
-def _registered_or_skip(env_id="KheperaLoad-v0"):
-    import gymnasium as gym
-
-    import psl_gym  # noqa: F401
-
-    if env_id not in gym.registry:
-        pytest.skip(f"{env_id} is not registered yet (the simulated envs)")
-
-
 def test_the_simulated_world_backs_the_robot():
-    _registered_or_skip()
     world, env = vr.make_world("KheperaLoad-v0", seed=0)
     start_x, start_y, _ = world.robot_pose
     with VirtualRobot(world) as robot, KheperaDriver(robot.port, timeout_s=1.0) as khepera:
@@ -324,7 +314,6 @@ def test_the_simulated_world_backs_the_robot():
 
 
 def test_the_command_line_serves_the_simulated_world():
-    _registered_or_skip()
     process = subprocess.Popen(
         [sys.executable, "-m", "psl_gym", "virtual-robot", "KheperaLoad-v0", "--instant"],
         stdout=subprocess.PIPE,
