@@ -260,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"S-Learning's m must be >= 1, got {lengths}")
     try:
         results = compare_learners(cases, args.out, lengths)
-    except TypeError as exc:  # an unhashable event in a sequence file
+    except (TypeError, OSError) as exc:  # an unhashable event; an --out that cannot be written
         raise CommandError(str(exc)) from None
     for result in results:
         print(

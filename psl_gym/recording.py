@@ -383,13 +383,14 @@ def load_demonstrations(dataset_ids: Sequence[str]) -> Demonstrations:
 
 @contextlib.contextmanager
 def user_errors() -> Iterator[None]:
-    """Turn bad user input into the CLI's ``CommandError`` (message, no traceback)."""
+    """Turn bad user input into the CLI's ``CommandError`` (message, no traceback): a bad
+    dataset, env or agent file, and an output path that cannot be written (``OSError``)."""
     from psl_gym.cli import CommandError
     from psl_gym.fileio import FileFormatError
 
     try:
         yield
-    except (InputError, FileFormatError) as exc:
+    except (InputError, FileFormatError, OSError) as exc:
         raise CommandError(str(exc)) from None
 
 

@@ -90,3 +90,6 @@ def test_command_line(tmp_path, capsys):
     assert main(["compare", "--no-sine", "--out", str(out)]) == 2
     assert main(["compare", "--jitter-s", "-1", "--out", str(out)]) == 2
     assert "--jitter-s must be in" in capsys.readouterr().err
+    (tmp_path / "a-file").write_text("")
+    assert main(["compare", "--out", str(tmp_path / "a-file" / "out")]) == 2  # not a folder
+    assert "a-file" in capsys.readouterr().err
