@@ -125,6 +125,8 @@ def evaluate_policy_on_env(
 
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
+    if not stuck_after_s > 0:  # also refuses NaN
+        raise InputError(f"--stuck-after must be a positive number of seconds, got {stuck_after_s}")
     env, agent = _prepare(env_id, policy, env_kwargs or {})
     label = policy if isinstance(policy, str) else type(agent).__name__
     results = []
@@ -289,11 +291,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from psl_gym.cli import CommandError
-    from psl_gym.recording import user_errors
+    from psl_gym.recording import load_dataset, user_errors
 
     if args.plot and not args.dataset:
         raise CommandError("--plot needs --dataset ID (the demonstrations to plot)")
     with user_errors():
+        if args.plot:
+            load_dataset(args.dataset)  # a missing dataset fails before the episodes are played
         report = evaluate_policy_on_env(
             args.env_id,
             args.agent,

@@ -84,6 +84,10 @@ def corrupt_agent(path):
         (["train", "wall-v0", "--out", "{tmp}/a.json", "--max-passes", "0"], "max_passes"),
         (["train", "wall-v0", "--out", "{tmp}/a.json", "--max-length", "0"], "max_length"),
         (["train", "wall-v0", "--out", "{tmp}/a.json", "--target-accuracy", "2"], "target"),
+        (["train", "wall-v0", "--out", "{agent}/a.json"], "cannot write {agent}/a.json"),
+        (["evaluate", FAKE_ID, "--agent", "{agent}", "--stuck-after", "0"], "--stuck-after"),
+        (["evaluate", FAKE_ID, "--agent", "{agent}", "--plot", "{tmp}/p.png", "--dataset",
+          "nothing-v0"], "no dataset 'nothing-v0'"),
         (["evaluate", "NoSuchEnv-v0", "--agent", "{agent}"], "unknown env id 'NoSuchEnv-v0'"),
         (["evaluate", FAKE_ID, "--agent", "{corrupt}"], "damaged PSL agent"),
         (["evaluate", FAKE_ID, "--agent", "{tmp}/missing.json"], "no such file"),
@@ -102,7 +106,7 @@ def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, ar
     capsys.readouterr()
     fill = {"tmp": str(tmp_path), "agent": str(agent), "corrupt": corrupt_agent(tmp_path / "c.gz")}
     status, _, err = run_cli(capsys, *(arg.format(**fill) for arg in argv))
-    assert status == 2 and message in err and "Traceback" not in err
+    assert status == 2 and message.format(**fill) in err and "Traceback" not in err
     assert err.startswith(f"psl-gym {argv[0]}: ")
 
 
