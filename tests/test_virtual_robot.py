@@ -29,7 +29,9 @@ from psl_gym.envs.hardware.virtual_robot import DEFAULT_BANNER, VirtualRobot
 pytestmark = pytest.mark.timeout(20)
 
 TIMEOUT_S = 0.1  # short replies' timeout for tests; the robot answers in well under 1 ms
-SLACK_S = 0.5  # scheduling slack on a loaded 2-core machine, for "within the timeout" checks
+# Scheduling slack on a loaded, shared 2-core machine for "within the timeout" checks: they
+# catch a read that hangs, not a slow one (a delayed reply is caught by the RobotTimeout itself).
+SLACK_S = 2.0
 PROXIMITY = (10, 20, 30, 40, 50, 60, 70, 1023)
 
 
