@@ -217,7 +217,7 @@ def plot_demonstration_and_repetition(
 ) -> Path:
     """Plot a demonstration (episode ``episode`` of the dataset) beside a repetition by ``policy``
     on the same env with ``seed`` (an unseen layout); returns the PNG's path."""
-    from psl_gym.recording import check_dataset_env, load_dataset, run_episode
+    from psl_gym.recording import check_dataset_env, dataset_env_id, load_dataset, run_episode
 
     dataset = load_dataset(dataset_id)
     if not 0 <= episode < dataset.total_episodes:
@@ -225,7 +225,9 @@ def plot_demonstration_and_repetition(
     demo = dataset[episode]
     if "pose" not in (demo.infos or {}):
         raise InputError(f"dataset {dataset_id!r} has no recorded poses to plot")
-    env_id = dataset.spec.env_spec.id
+    env_id = dataset_env_id(dataset)
+    if env_id is None:
+        raise InputError(f"dataset {dataset_id!r} does not say which env it was recorded on")
     env, policy = _prepare(env_id, policy, env_kwargs or {})
     try:
         check_dataset_env(dataset, env)
