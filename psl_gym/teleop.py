@@ -177,6 +177,10 @@ def run(args: argparse.Namespace) -> int:
     from psl_gym.cli import CommandError
     from psl_gym.recording import DatasetWriter, make_env, user_errors
 
+    if args.episodes is not None and args.episodes < 1:
+        raise CommandError(f"--episodes must be at least 1, got {args.episodes}")
+    if not args.fps >= 0:  # also refuses NaN
+        raise CommandError(f"--fps must be >= 0 (0: no wait), got {args.fps}")
     try:
         import pygame
     except ImportError:

@@ -83,6 +83,10 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
     assert load_dataset("cli-v0").total_episodes == 1
     status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1"])
     assert status == 2 and "already exists" in capsys.readouterr().err
+    for option, value in (("--episodes", "0"), ("--fps", "-1")):
+        assert main(["teleop", FAKE_ID, "--dataset", "new-v0", option, value]) == 2
+        assert f"{option} must be" in capsys.readouterr().err
+    assert not dataset_exists("new-v0")
 
 
 def test_the_khepera_arena_is_shown_and_driven(datasets_path):
