@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from psl_gym.envs.spaces import STAGE_DURATION_S
-from psl_gym.recording import InputError, add_env_kwargs_argument
+from psl_gym.recording import InputError, add_env_kwargs_argument, seed_argument
 
 STUCK_AFTER_S = 10.0  # longer than any wait of the tasks (loading takes a few seconds)
 STUCK_MOVE_MM = 20.0
@@ -280,7 +280,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--agent", required=True, metavar="FILE|teacher", help="who drives")
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    parser.add_argument(
+        "--seed", type=seed_argument, default=1000, help="seed of the first episode"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_env_kwargs_argument(parser)
     parser.add_argument("--stuck-after", type=float, default=STUCK_AFTER_S, metavar="SECONDS")

@@ -65,6 +65,21 @@ def make_policy(agent: Any, env: Any) -> Any:
         raise InputError(f"cannot load agent: {exc}") from None
 
 
+MAX_SEED = 2**32 - 1  # numpy's legacy seeding (SB3 uses it) takes no more
+
+
+def seed_argument(text: str) -> int:
+    """argparse type of ``--seed``: a whole number 0..2**32 - 1 (gymnasium and numpy refuse a
+    negative seed, with a traceback, only once the work has begun)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if not 0 <= seed <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number from 0 to {MAX_SEED}: {text!r}")
+    return seed
+
+
 def env_kwarg(text: str) -> tuple[str, Any]:
     """Parse ``key=value`` (value as JSON when it is JSON, else a string) for argparse."""
     key, sep, value = text.partition("=")
@@ -411,7 +426,7 @@ def add_env_kwargs_argument(parser: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--episodes", type=int, required=True, help="episodes to record")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--seed", type=seed_argument, default=0, help="seed of the first episode")
     parser.add_argument("--dataset", required=True, metavar="ID", help="Minari id, e.g. load-v0")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     parser.add_argument(

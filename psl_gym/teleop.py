@@ -158,11 +158,11 @@ class TeleopSession:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from psl_gym.recording import add_env_kwargs_argument
+    from psl_gym.recording import add_env_kwargs_argument, seed_argument
 
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--dataset", required=True, metavar="ID", help="Minari id, e.g. me-v0")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--seed", type=seed_argument, default=0, help="seed of the first episode")
     parser.add_argument("--episodes", type=int, default=None, help="stop after N kept episodes")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--overwrite", action="store_true", help="replace an existing dataset")

@@ -18,7 +18,7 @@ from psl_gym.agents.encoding import (
     DEFAULT_MEDIUM_THRESHOLD,
 )
 from psl_gym.agents.psl_agent import DEFAULT_FALLBACK, FALLBACKS
-from psl_gym.recording import add_env_kwargs_argument
+from psl_gym.recording import add_env_kwargs_argument, seed_argument
 
 
 def format_statistics(stats: dict[str, Any]) -> str:
@@ -101,7 +101,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="FILE", help="where to save the agent")
     parser.add_argument("--algo", choices=["psl", "bc", "ppo"], default="psl")
     parser.add_argument("--env", metavar="ENV_ID", help="env the agent is for (required by ppo)")
-    parser.add_argument("--seed", type=int, default=0, help="seed (bc, ppo)")
+    parser.add_argument("--seed", type=seed_argument, default=0, help="seed (bc, ppo)")
     parser.add_argument("--timesteps", type=int, default=100_000, help="ppo env steps")
     add_env_kwargs_argument(parser)
     psl = parser.add_argument_group("psl")

@@ -1,5 +1,7 @@
 """Recording demonstrations to Minari and reading them back (a tiny stand-in env, no physics)."""
 
+import argparse
+
 import gymnasium as gym
 import minari
 import numpy as np
@@ -17,6 +19,7 @@ from psl_gym.recording import (
     load_demonstrations,
     record_dataset,
     run_episode,
+    seed_argument,
 )
 
 
@@ -115,3 +118,15 @@ def test_datasets_of_other_spaces_or_envs_are_refused(datasets_path):
         check_dataset_env(load_dataset("wall-v0"), cartpole)
     check_dataset_env(load_dataset("wall-v0"), gym.make(FAKE_ID))
     assert minari.list_local_datasets().keys() == {"cartpole-v0", "wall-v0"}
+
+
+def test_a_seed_argument_is_a_whole_number_from_0_to_2_to_the_32_minus_1(capsys):
+    assert seed_argument("7") == 7 and seed_argument(str(2**32 - 1)) == 2**32 - 1
+    for bad in ("-1", "x", "1.5", str(2**32)):
+        with pytest.raises(argparse.ArgumentTypeError, match="a seed is a whole number"):
+            seed_argument(bad)
+    from psl_gym.cli import main
+
+    with pytest.raises(SystemExit) as caught:  # argparse's usage error: status 2, before any work
+        main(["record", FAKE_ID, "--episodes", "1", "--dataset", "x-v0", "--seed", "-1"])
+    assert caught.value.code == 2 and "argument --seed" in capsys.readouterr().err

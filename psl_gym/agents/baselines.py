@@ -49,7 +49,7 @@ from psl_gym.envs.spaces import (
     observation_space,
 )
 from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
-from psl_gym.recording import InputError
+from psl_gym.recording import InputError, seed_argument
 
 BASELINE_FILE_FORMAT = "psl-baseline"
 BASELINE_FILE_VERSION = 1
@@ -532,7 +532,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bc-steps", type=int, metavar="N", help="BC gradient steps")
     parser.add_argument("--ppo-timesteps", type=int, metavar="N", help="PPO env steps per task")
     parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes")
-    parser.add_argument("--seed", type=int, default=0, help="seed of demonstrations and training")
+    parser.add_argument(
+        "--seed", type=seed_argument, default=0, help="seed of demonstrations and training"
+    )
     parser.add_argument(
         "--overwrite", action="store_true", help="record the teacher datasets again"
     )
