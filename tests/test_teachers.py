@@ -54,6 +54,13 @@ def test_mistakes_happen_only_when_not_deterministic():
     assert any(differs)
 
 
+def test_the_unload_teacher_makes_no_mistakes():
+    # Its short run into the corner leaves no room to show a recovery (teachers.py docstring).
+    for seed in range(3):
+        recording = _commands("KheperaUnload-v0", seed, deterministic=False)
+        assert recording == _commands("KheperaUnload-v0", seed, deterministic=True)
+
+
 @pytest.mark.parametrize("max_speed", [20, 10])
 def test_the_teacher_only_sends_the_keyboard_commands(max_speed):
     allowed = {native_speeds(fractions, max_speed) for fractions in COMMANDS.values()}

@@ -28,7 +28,10 @@ the same command, so wherever a person could go by what the robot senses, the te
   and then steers the wrong way along a corridor for a few stages (``MISTAKE_RATE``,
   ``MISTAKE_S``) and then corrects it by its ordinary rules. As the paper notes, such mistakes
   help the robot recover: on Task 2 PSL repeats far more laps when the demonstrations contain
-  them. ``deterministic=True`` (evaluation) makes none.
+  them. ``deterministic=True`` (evaluation) makes none. The unload teacher makes none at all
+  (``mistake_rate``): its approach is a short run straight into the corner, where a wrong steer
+  leaves no room to show a recovery, only a stop in a place no other demonstration has (Task 3,
+  paper scale, 16 demonstration seeds x 40 unseen layouts: 45 % -> 60 % of rollouts).
 
 Random draws (reaction times, pauses, push distances, mistakes) come from the teacher's own
 generator, seeded at each episode start from the env's ``np_random``: an episode is fully
@@ -110,6 +113,8 @@ class Teacher:
     (``self.levels``) and the env's privileged state. The base adds reaction times and mistakes.
     """
 
+    mistake_rate = MISTAKE_RATE  # chance per corridor stage of a wrong steer (module docstring)
+
     def __init__(self, env: Any, encoder: EventEncoder | None = None) -> None:
         self.env = env
         self.base = env.unwrapped
@@ -179,7 +184,8 @@ class Teacher:
         wanted = self._intend()
         if self.stage <= self._mistake_until:
             return self.command
-        if not deterministic and self._steering and self.rng.random() < MISTAKE_RATE:
+        can_err = not deterministic and self._steering and self.mistake_rate > 0  # no draw else
+        if can_err and self.rng.random() < self.mistake_rate:
             self.command = "turn left" if self.rng.random() < 0.5 else "turn right"
             stages = max(1, round(self.rng.uniform(*MISTAKE_S) / STAGE_DURATION_S))
             self._mistake_until, self._pending_at = self.stage + stages - 1, None
@@ -377,6 +383,8 @@ class CorridorTeacher(Teacher):
 
 class UnloadTeacher(Teacher):
     """Task 3: to the corner, wait for the hands, face the cylinder, push it, back away, turn."""
+
+    mistake_rate = 0.0  # no room for a recovery on the short run into the corner
 
     def _task_begin(self) -> None:
         self._unloading_begin()
