@@ -243,25 +243,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from psl_gym.cli import CommandError
-    from psl_gym.fileio import FileFormatError
+    from psl_gym.recording import user_errors
 
     if not 0 <= args.jitter_s < 1 / SINE_SAMPLE_RATE_HZ:
         raise CommandError(f"--jitter-s must be in [0, 0.05) s, got {args.jitter_s}")
     cases: dict[str, list] = {} if args.no_sine else {CASE3: [sine_case(args.seed, args.jitter_s)]}
-    for path in args.sequence_file:
-        try:
+    with user_errors():  # a bad sequence file, an --out that cannot be written
+        for path in args.sequence_file:
             cases[case_name(path)] = read_sequence_file(path)
-        except FileFormatError as exc:
-            raise CommandError(str(exc)) from None
-    if not cases:
-        raise CommandError("no case to compare: give --sequence-file or drop --no-sine")
-    lengths = args.slearning_m or SLEARNING_MAX_LENGTHS
-    if any(m < 1 for m in lengths):
-        raise CommandError(f"S-Learning's m must be >= 1, got {lengths}")
-    try:
+        if not cases:
+            raise CommandError("no case to compare: give --sequence-file or drop --no-sine")
+        lengths = args.slearning_m or SLEARNING_MAX_LENGTHS
+        if any(m < 1 for m in lengths):
+            raise CommandError(f"S-Learning's m must be >= 1, got {lengths}")
         results = compare_learners(cases, args.out, lengths)
-    except (TypeError, OSError) as exc:  # an unhashable event; an --out that cannot be written
-        raise CommandError(str(exc)) from None
     for result in results:
         print(
             f"{result.case}: {result.learner}: {result.errors} errors of "
