@@ -399,13 +399,15 @@ def load_demonstrations(dataset_ids: Sequence[str]) -> Demonstrations:
 @contextlib.contextmanager
 def user_errors() -> Iterator[None]:
     """Turn bad user input into the CLI's ``CommandError`` (message, no traceback): a bad
-    dataset, env or agent file, and an output path that cannot be written (``OSError``)."""
+    dataset, env or agent file, an output path that cannot be written (``OSError``), a serial
+    port with no robot that answers (``KheperaError``; the env has stopped the motors)."""
     from psl_gym.cli import CommandError
+    from psl_gym.envs.hardware.protocol import KheperaError
     from psl_gym.fileio import FileFormatError
 
     try:
         yield
-    except (InputError, FileFormatError, OSError) as exc:
+    except (InputError, FileFormatError, OSError, KheperaError) as exc:
         raise CommandError(str(exc)) from None
 
 

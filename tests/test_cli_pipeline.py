@@ -92,6 +92,8 @@ def corrupt_agent(path):
         (["evaluate", FAKE_ID, "--agent", "{corrupt}"], "damaged PSL agent"),
         (["evaluate", FAKE_ID, "--agent", "{tmp}/missing.json"], "no such file"),
         (["evaluate", "CartPole-v1", "--agent", "{agent}"], "does not take env kwargs"),
+        (["evaluate", "KheperaSerial-v0", "--agent", "{agent}", "--env-kwarg",
+          "port=/dev/no-such-khepera"], "could not open port '/dev/no-such-khepera'"),
         (["record", FAKE_ID, "--episodes", "1", "--dataset", "wall-v0", "--agent", "{agent}"],
          "already exists"),
         (["record", FAKE_ID, "--episodes", "1", "--dataset", "x-v0", "--agent", "{corrupt}"],
