@@ -7,7 +7,8 @@ collisions, steps, the agent's no-match fallbacks and the episodes where the rob
 
 Stuck: in an episode it did not complete, the robot stayed within 20 mm and 20 degrees of one
 pose for 10 s (``--stuck-after``), standing or pushing against a wall; the episode ends there,
-as a person would step in to help.
+as a person would step in to help. An env without a pose (``KheperaSerial-v0`` without
+``odometry=True`` reports NaNs) is never taken for stuck.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ class StuckDetector:
 
     def update(self, info: dict) -> bool:
         x_mm, y_mm, heading = (float(v) for v in info["pose"])
+        if not math.isfinite(x_mm + y_mm + heading):  # the real robot without odometry: NaNs
+            return self.stuck  # no pose, no telling: never stopped for standing still
         if self.anchor is None:  # the first step's pose: the robot has had one stage to move
             self.anchor, self.stages_still = (x_mm, y_mm, heading), 1
         elif _moved(self.anchor, (x_mm, y_mm, heading)):

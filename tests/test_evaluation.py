@@ -65,6 +65,13 @@ def test_stuck_needs_the_whole_window_without_progress():
     assert detector.update({"pose": (100.0, 0.0, 0.0)})
 
 
+def test_without_a_pose_the_robot_is_never_taken_for_stuck():
+    detector = StuckDetector(after_s=1.0)  # the real robot without odometry reports NaNs
+    assert not any(detector.update({"pose": (np.nan,) * 3}) for _ in range(30))
+    assert not any(detector.update({"pose": (0.0, 0.0, 0.0)}) for _ in range(9))
+    assert detector.update({"pose": (0.0, 0.0, 0.0)})  # a pose again: counted from there
+
+
 def test_an_agent_for_another_speed_or_spaces_is_refused(wall_agent):
     with pytest.raises(InputError, match="max_speed=20, not 30"):
         evaluate_policy_on_env(FAKE_ID, wall_agent, 1, env_kwargs={"max_speed": 30})
