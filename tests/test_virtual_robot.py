@@ -341,3 +341,11 @@ def test_the_command_line_refuses_a_bad_env_id():
     )
     assert result.returncode == 2 and "NoSuchEnv-v0" in result.stderr
     assert result.stdout == ""
+
+
+@pytest.mark.parametrize("option", [["--seed", "-1"], ["--baud", "0"]])
+def test_the_command_line_refuses_a_bad_seed_or_baud(option, capsys):
+    from psl_gym.cli import main
+
+    assert main(["virtual-robot", "KheperaLoad-v0", *option]) == 2
+    assert f"{option[0]} must be" in capsys.readouterr().err

@@ -306,6 +306,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.baud <= 0:
         raise CommandError(f"--baud must be positive, got {args.baud}")
+    if args.seed < 0:  # gymnasium refuses it, with a traceback
+        raise CommandError(f"--seed must be >= 0, got {args.seed}")
     if args.stub_world:
         from psl_gym.envs.hardware.stub_world import StubWorld
 
