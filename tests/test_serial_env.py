@@ -246,6 +246,8 @@ def test_a_program_that_exits_without_closing_stops_the_motors(robot):
         "env.step(np.array([0.5, 0.5]))\n"
     )
     subprocess.run([sys.executable, "-c", script, robot.port], check=True, timeout=20)
+    # The robot's thread may still be reading the last request when the process has exited.
+    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
     assert robot.requests[-2:] == [b"N", b"D,0,0"]
 
 
