@@ -95,12 +95,15 @@ def _prepare(env_id: str, policy: Any, env_kwargs: dict[str, Any]) -> tuple[Any,
             f"the agent was trained at max_speed={agent_speed}, not {kwargs['max_speed']}"
         )
     env = make_env(env_id, **kwargs)
-    policy = make_policy(policy, env)
-    for kind in ("observation_space", "action_space"):
-        mine, theirs = getattr(policy, kind, None), getattr(env, kind)
-        if mine is not None and mine != theirs:
-            env.close()
-            raise InputError(f"the agent's {kind} {mine} differs from {env_id}'s {theirs}")
+    try:
+        policy = make_policy(policy, env)
+        for kind in ("observation_space", "action_space"):
+            mine, theirs = getattr(policy, kind, None), getattr(env, kind)
+            if mine is not None and mine != theirs:
+                raise InputError(f"the agent's {kind} {mine} differs from {env_id}'s {theirs}")
+    except BaseException:  # e.g. no teacher for this env: the env (a serial port) is closed
+        env.close()
+        raise
     return env, policy
 
 
