@@ -17,6 +17,7 @@ import gzip
 import json
 import os
 import tempfile
+import zlib
 from collections.abc import Collection
 from pathlib import Path
 from typing import Any
@@ -89,7 +90,7 @@ def read_json(
     if data.startswith(GZIP_MAGIC):
         try:
             data = gzip.decompress(data)
-        except (OSError, EOFError) as exc:
+        except (OSError, EOFError, zlib.error) as exc:  # zlib.error: a damaged deflate stream
             raise FileFormatError(path, f"corrupt gzip data ({exc})") from None
     try:
         document = json.loads(data.decode("utf-8"))

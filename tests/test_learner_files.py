@@ -86,6 +86,20 @@ def test_missing_file(tmp_path):
         load_learner(tmp_path / "missing.json")
 
 
+def test_damaged_gzip_files_name_file_and_problem(tmp_path):
+    PSL().save(tmp_path / "good.json.gz")
+    data = (tmp_path / "good.json.gz").read_bytes()
+    damaged = {
+        "truncated.json.gz": data[: len(data) // 2],
+        "flipped.json.gz": data[:-8] + bytes(b ^ 0xFF for b in data[-8:]),  # CRC and size
+        "deflate.json.gz": data[:10] + b"\xff" * 20,  # an invalid deflate block (zlib.error)
+    }
+    for name, content in damaged.items():
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(FileFormatError, match=f"{name}: corrupt gzip data"):
+            load_learner(tmp_path / name)
+
+
 def test_file_of_another_kind_or_version_or_learner(tmp_path):
     write_json_atomic(tmp_path / "other.json", {}, file_format="psl-gym-agent", version=1)
     with pytest.raises(FileFormatError, match="other.json: is a 'psl-gym-agent' file"):
