@@ -155,6 +155,27 @@ def test_malformed_psl_file_names_file_and_problem(tmp_path, case):
         load_learner(path)
 
 
+@pytest.mark.parametrize("name", [[], {}, None, 3])
+def test_a_learner_name_that_is_no_string_is_refused(tmp_path, name):
+    path = tmp_path / "odd.json"
+    write_json_atomic(path, {"learner": name}, file_format=FILE_FORMAT, version=1)
+    with pytest.raises(FileFormatError, match="odd.json: holds learner"):
+        load_learner(path)
+    with pytest.raises(ValueError, match="no known 'learner'"):
+        learner_from_dict({"learner": name})
+
+
+def test_counts_too_big_for_the_library_are_refused(tmp_path):
+    psl = PSL()
+    psl.learn("ABAB")
+    payload = psl.to_dict()
+    payload["hypotheses"][0][2] = 2**63  # hits: PSL keeps them in 64-bit arrays
+    path = tmp_path / "big.json"
+    write_json_atomic(path, payload, file_format=FILE_FORMAT, version=1)
+    with pytest.raises(FileFormatError, match="big.json: malformed PSL .*hypotheses"):
+        PSL.load(path)
+
+
 def test_duplicate_hypothesis_is_refused(tmp_path):
     payload = good_psl_payload()
     payload["hypotheses"] = payload["hypotheses"] + payload["hypotheses"][:1]
@@ -172,6 +193,8 @@ def test_duplicate_hypothesis_is_refused(tmp_path):
         (SLearning, "max_length", -1, "max_length"),
         (FirstOrderMarkov, "edges", [[0, 7, 1, 1]], "index 7"),
         (FirstOrderMarkov, "edges", "many", "'edges' must be a list"),
+        (FirstOrderMarkov, "edges", [[0, 1, 2**70, 1]], "row 0 must be a list of 4 integers"),
+        (SLearning, "clock", 2**70, "'clock' must be from 0"),
     ],
 )
 def test_malformed_baseline_files(tmp_path, make, key, value, problem):

@@ -34,7 +34,8 @@ def load_learner(path: str | os.PathLike) -> Learner:
 
 def learner_from_dict(payload: dict) -> Learner:
     """The learner of any ``to_dict()`` payload (``ValueError`` when it is malformed)."""
-    cls = LEARNERS.get(payload.get("learner") if isinstance(payload, dict) else None)
+    name = payload.get("learner") if isinstance(payload, dict) else None
+    cls = LEARNERS.get(name) if isinstance(name, str) else None
     if cls is None:
         raise ValueError("payload has no known 'learner' (PSL, SLearning, FirstOrderMarkov)")
     return cls.from_dict(payload)

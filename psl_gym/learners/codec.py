@@ -28,6 +28,7 @@ from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
 FILE_FORMAT = "psl-gym-learner"
 FILE_VERSION = 1
 JSON = Any
+MAX_INT = 2**62  # for counts, stamps, clocks: PSL keeps them in 64-bit arrays, with room to grow
 
 
 def encode_event(event: Hashable, _whole: Hashable = None) -> JSON:
@@ -89,16 +90,28 @@ def require(value: Any, kind: type | tuple[type, ...], problem: str) -> Any:
 
 
 def require_int_rows(rows: Any, width: int, name: str) -> list[list[int]]:
-    """A list of rows of ``width`` integers, else ``ValueError`` naming the bad row."""
+    """A list of rows of ``width`` integers (each of magnitude below ``MAX_INT``), else
+    ``ValueError`` naming the bad row."""
     require(rows, list, f"'{name}' must be a list")
     for number, row in enumerate(rows):
         if (
             not isinstance(row, list)
             or len(row) != width
-            or not all(isinstance(x, int) and not isinstance(x, bool) for x in row)
+            or not all(
+                isinstance(x, int) and not isinstance(x, bool) and -MAX_INT < x < MAX_INT
+                for x in row
+            )
         ):
             raise ValueError(f"'{name}' row {number} must be a list of {width} integers: {row!r}")
     return rows
+
+
+def require_clock(payload: dict[str, Any]) -> int:
+    """The payload's ``clock``: an integer 0 <= clock < ``MAX_INT``, else ``ValueError``."""
+    clock = require(payload.get("clock"), int, "'clock' must be an integer")
+    if not 0 <= clock < MAX_INT:
+        raise ValueError(f"'clock' must be from 0 to 2**62 - 1, got {clock}")
+    return clock
 
 
 def index_in(table: list, position: int, what: str) -> Any:
@@ -125,7 +138,7 @@ def from_file(path: str | os.PathLike, classes: dict[str, type]) -> Any:
     """The learner in ``path``, of one of ``classes`` (name -> class)."""
     document = load_payload(path)
     name = document.get("learner")
-    if name not in classes:
+    if not isinstance(name, str) or name not in classes:
         raise FileFormatError(
             path, f"holds learner {name!r}, expected one of {', '.join(sorted(classes))}"
         )

@@ -112,5 +112,5 @@ class FirstOrderMarkov(SequenceLearner):
             if target in learner._edges.get(source, ()):
                 raise ValueError(f"{where} repeats an edge")
             learner._count(source, target, count, seen)
-        learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
+        learner._clock = codec.require_clock(payload)
         return learner

@@ -407,6 +407,6 @@ class PSL(SequenceLearner):
                 raise ValueError(f"{where} repeats the head of another hypothesis of its body")
             learner._add(target, head_event, depths[node])
             learner._hits[-1], learner._misses[-1], learner._stamps[-1] = hits, misses, stamp
-        clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
+        clock = codec.require_clock(payload)
         learner._clock = max([clock, *learner._stamps])
         return learner

@@ -226,5 +226,5 @@ class SLearning(SequenceLearner):
             paths.append([*paths[parent], node])
             keys.append([*keys[parent], key])
             learner._touch(paths[-1], keys[-1])
-        learner._clock = codec.require(payload.get("clock"), int, "'clock' must be an integer")
+        learner._clock = codec.require_clock(payload)
         return learner
