@@ -96,6 +96,10 @@ def test_a_damaged_agent_file_is_a_clear_error(bc_agent, tmp_path):
     path.write_bytes(gzip.compress(json.dumps(document).encode()))
     with pytest.raises(FileFormatError, match="damaged baseline agent"):
         load_baseline(path)
+    document["tensors"] = None
+    path.write_bytes(gzip.compress(json.dumps(document).encode()))
+    with pytest.raises(FileFormatError, match="damaged baseline agent"):
+        load_baseline(path)
     with pytest.raises(FileFormatError, match="expected a 'psl-baseline' file"):
         (tmp_path / "other.json").write_text('{"format": "psl-agent", "version": 1}')
         load_baseline(tmp_path / "other.json")

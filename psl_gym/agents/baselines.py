@@ -251,7 +251,7 @@ class BaselineAgent:
                 max_speed=document["max_speed"],
                 training=document["training"],
             )
-        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
             problem = f"damaged baseline agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
 
