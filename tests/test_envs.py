@@ -96,7 +96,7 @@ def test_render_modes(env_id):
     env.close()
     human = gym.make(env_id, render_mode="human")  # SDL's dummy video driver (conftest)
     human.reset(seed=0)
-    human.step(human.action_space.sample())
+    human.step(np.array([0.5, 0.3], dtype=np.float32))
     assert human.render() is None
     human.close()
 
@@ -118,6 +118,7 @@ def test_pickled_env_continues_identically(env_id):
 def test_make_vec(env_id, mode):
     envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
     observations, infos = envs.reset(seed=[0, 1])
+    envs.action_space.seed(0)
     assert observations.shape == (2, 8) and observations.dtype == np.float32
     for _ in range(3):
         observations, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())

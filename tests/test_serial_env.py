@@ -73,7 +73,7 @@ def test_reset_step_close(robot, env):
 
 def test_info_has_the_simulated_envs_keys_from_reset_on(env):
     _, reset_info = env.reset(seed=0)
-    *_, step_info = env.step(env.action_space.sample())
+    *_, step_info = env.step(np.array([0.5, 0.3], dtype=np.float32))
     assert set(reset_info) == set(step_info)
     sim_keys = {"is_success", "phase", "pose", "carrying", "collision", "command", "reward_terms"}
     assert sim_keys <= set(step_info)
