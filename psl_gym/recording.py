@@ -241,6 +241,16 @@ class DatasetWriter:
         if dataset_exists(dataset_id) and append:
             self.dataset = load_dataset(dataset_id)
             check_dataset_env(self.dataset, env)
+            # The dataset's spec says how its normalized actions map to wheel speeds.
+            recorded, speed = (
+                dataset_max_speed(self.dataset),
+                getattr(env.unwrapped, "max_speed", None),
+            )
+            if speed is not None and speed != recorded:
+                raise InputError(
+                    f"dataset {dataset_id!r} was recorded at max_speed={recorded}, not {speed}: "
+                    "its actions would stand for other wheel speeds"
+                )
         elif dataset_exists(dataset_id) and not overwrite:
             raise InputError(
                 f"dataset {dataset_id!r} already exists (pass --overwrite to replace it)"

@@ -55,6 +55,18 @@ def test_an_existing_dataset_needs_overwrite(datasets_path):
     assert load_dataset("wall-v0").total_episodes == 2
 
 
+def test_append_takes_episodes_of_the_same_env_at_the_same_max_speed_only(datasets_path):
+    env = gym.make(FAKE_ID)
+    DatasetWriter("wall-v0", env).add(run_episode(env, DriveToWall(), seed=0))
+    DatasetWriter("wall-v0", env, append=True).add(run_episode(env, DriveToWall(), seed=1))
+    assert load_dataset("wall-v0").total_episodes == 2
+    with pytest.raises(InputError, match="recorded at max_speed=20, not 30"):
+        DatasetWriter("wall-v0", gym.make(FAKE_ID, max_speed=30), append=True)
+    with pytest.raises(InputError, match="not on CartPole-v1"):
+        DatasetWriter("wall-v0", gym.make("CartPole-v1"), append=True)
+    assert load_dataset("wall-v0").total_episodes == 2
+
+
 def test_an_interrupted_recording_keeps_the_completed_episodes(datasets_path):
     class InterruptedDemonstrator(DriveToWall):
         episodes = 0
