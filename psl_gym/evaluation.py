@@ -24,7 +24,12 @@ from typing import Any
 import numpy as np
 
 from psl_gym.envs.spaces import STAGE_DURATION_S
-from psl_gym.recording import InputError, add_env_kwargs_argument, seed_argument
+from psl_gym.recording import (
+    InputError,
+    add_env_kwargs_argument,
+    make_env_and_policy,
+    seed_argument,
+)
 
 STUCK_AFTER_S = 10.0  # longer than any wait of the tasks (loading takes a few seconds)
 STUCK_MOVE_MM = 20.0
@@ -81,32 +86,6 @@ def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool
     }
 
 
-def _prepare(env_id: str, policy: Any, env_kwargs: dict[str, Any]) -> tuple[Any, Any]:
-    """Make the policy and the env (at the agent's ``max_speed``), refusing a mismatch."""
-    from psl_gym.recording import TEACHER, make_env, make_policy
-
-    if isinstance(policy, str) and policy != TEACHER:
-        policy = make_policy(policy, env=None)  # an agent file: its max_speed decides the env's
-    kwargs = dict(env_kwargs)
-    is_policy = hasattr(policy, "predict") and not isinstance(policy, str | type)
-    agent_speed = getattr(policy, "max_speed", None) if is_policy else None
-    if agent_speed is not None and kwargs.setdefault("max_speed", agent_speed) != agent_speed:
-        raise InputError(
-            f"the agent was trained at max_speed={agent_speed}, not {kwargs['max_speed']}"
-        )
-    env = make_env(env_id, **kwargs)
-    try:
-        policy = make_policy(policy, env)
-        for kind in ("observation_space", "action_space"):
-            mine, theirs = getattr(policy, kind, None), getattr(env, kind)
-            if mine is not None and mine != theirs:
-                raise InputError(f"the agent's {kind} {mine} differs from {env_id}'s {theirs}")
-    except BaseException:  # e.g. no teacher for this env: the env (a serial port) is closed
-        env.close()
-        raise
-    return env, policy
-
-
 def evaluate_policy_on_env(
     env_id: str,
     policy: Any,
@@ -133,7 +112,7 @@ def evaluate_policy_on_env(
         raise InputError(f"--episodes must be at least 1, got {episodes}")
     if not stuck_after_s > 0:  # also refuses NaN
         raise InputError(f"--stuck-after must be a positive number of seconds, got {stuck_after_s}")
-    env, agent = _prepare(env_id, policy, env_kwargs or {})
+    env, agent = make_env_and_policy(env_id, policy, env_kwargs or {})
     label = policy if isinstance(policy, str) else type(agent).__name__
     results = []
     try:
@@ -234,7 +213,7 @@ def plot_demonstration_and_repetition(
     env_id = dataset_env_id(dataset)
     if env_id is None:
         raise InputError(f"dataset {dataset_id!r} does not say which env it was recorded on")
-    env, policy = _prepare(env_id, policy, env_kwargs or {})
+    env, policy = make_env_and_policy(env_id, policy, env_kwargs or {})
     try:
         check_dataset_env(dataset, env)
         demo_seed = next(iter(dataset.storage.get_episode_metadata([episode]))).get("seed")

@@ -65,6 +65,31 @@ def make_policy(agent: Any, env: Any) -> Any:
         raise InputError(f"cannot load agent: {exc}") from None
 
 
+def make_env_and_policy(env_id: str, policy: Any, env_kwargs: dict[str, Any]) -> tuple[Any, Any]:
+    """The env and the policy (anything :func:`make_policy` takes), the env at the agent's
+    ``max_speed`` (its actions are fractions of it); ``InputError`` for a mismatch."""
+    if isinstance(policy, str) and policy != TEACHER:
+        policy = make_policy(policy, env=None)  # an agent file: its max_speed decides the env's
+    kwargs = dict(env_kwargs)
+    is_policy = hasattr(policy, "predict") and not isinstance(policy, str | type)
+    agent_speed = getattr(policy, "max_speed", None) if is_policy else None
+    if agent_speed is not None and kwargs.setdefault("max_speed", agent_speed) != agent_speed:
+        raise InputError(
+            f"the agent was trained at max_speed={agent_speed}, not {kwargs['max_speed']}"
+        )
+    env = make_env(env_id, **kwargs)
+    try:
+        policy = make_policy(policy, env)
+        for kind in ("observation_space", "action_space"):
+            mine, theirs = getattr(policy, kind, None), getattr(env, kind)
+            if mine is not None and mine != theirs:
+                raise InputError(f"the agent's {kind} {mine} differs from {env_id}'s {theirs}")
+    except BaseException:  # e.g. no teacher for this env: the env (a serial port) is closed
+        env.close()
+        raise
+    return env, policy
+
+
 MAX_SEED = 2**32 - 1  # numpy's legacy seeding (SB3 uses it) takes no more
 
 
@@ -297,7 +322,8 @@ def record_dataset(
 ) -> Any:
     """Record ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) as a Minari dataset.
 
-    ``agent``: anything :func:`make_policy` takes. Returns the ``MinariDataset``. On Ctrl-C
+    ``agent``: anything :func:`make_policy` takes; an agent drives the env at its own
+    ``max_speed`` (``env_kwargs`` may not say otherwise). Returns the ``MinariDataset``. On Ctrl-C
     the completed episodes stay saved and ``KeyboardInterrupt`` propagates.
     """
     from tqdm import tqdm
@@ -305,9 +331,8 @@ def record_dataset(
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
     check_dataset_id(dataset_id)
-    env = make_env(env_id, **(env_kwargs or {}))
+    env, policy = make_env_and_policy(env_id, agent, env_kwargs or {})
     try:
-        policy = make_policy(agent, env)
         name = "scripted-teacher" if agent == TEACHER else f"agent:{agent}"
         if not isinstance(agent, str):
             name = type(policy).__name__

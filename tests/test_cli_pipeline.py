@@ -9,7 +9,13 @@ import pytest
 from helpers import FAKE_ID, DriveToWall
 
 from psl_gym.cli import main
-from psl_gym.recording import DatasetWriter, EpisodeRecorder, load_dataset, record_dataset
+from psl_gym.recording import (
+    DatasetWriter,
+    EpisodeRecorder,
+    dataset_max_speed,
+    load_dataset,
+    record_dataset,
+)
 
 
 def run_cli(capsys, *argv):
@@ -45,6 +51,17 @@ def test_train_then_evaluate_then_record_with_the_agent(datasets_path, tmp_path,
     )  # fmt: skip
     assert status == 0 and "recorded 2 episodes" in out
     assert load_dataset("rep-v0").recover_environment().spec.id == FAKE_ID
+
+    # An agent trained at max_speed 40 records at 40: its actions are fractions of its speed.
+    record_dataset(
+        FAKE_ID, "fast-v0", episodes=2, agent=DriveToWall(), env_kwargs={"max_speed": 40},
+        progress=False,
+    )  # fmt: skip
+    assert main(["train", "fast-v0", "--out", str(tmp_path / "fast.json")]) == 0
+    record_dataset(FAKE_ID, "fast-rep-v0", episodes=1, agent=str(tmp_path / "fast.json"),
+                   progress=False)  # fmt: skip
+    commands = {tuple(c) for c in load_dataset("fast-rep-v0")[0].infos["command"].tolist()}
+    assert (40, 40) in commands and dataset_max_speed(load_dataset("fast-rep-v0")) == 40
 
 
 def test_train_json_reports_table_1(datasets_path, tmp_path, capsys):
@@ -98,6 +115,8 @@ def corrupt_agent(path):
          "already exists"),
         (["record", FAKE_ID, "--episodes", "1", "--dataset", "x-v0", "--agent", "{corrupt}"],
          "cannot load agent"),
+        (["record", FAKE_ID, "--episodes", "1", "--dataset", "x-v0", "--agent", "{agent}",
+          "--env-kwarg", "max_speed=40"], "the agent was trained at max_speed=20, not 40"),
     ],
 )  # fmt: skip
 def test_bad_input_is_a_message_and_status_2(datasets_path, tmp_path, capsys, argv, message):
