@@ -51,10 +51,8 @@ def make_policy(agent: Any, env: Any) -> Any:
     if not isinstance(agent, str):
         return agent(env) if isinstance(agent, type) or not hasattr(agent, "predict") else agent
     if agent == TEACHER:
-        try:
-            from psl_gym.agents.teachers import make_teacher
-        except ImportError as exc:
-            raise InputError(f"the scripted teachers are not available ({exc})") from None
+        from psl_gym.agents.teachers import make_teacher
+
         return make_teacher(env)
     from psl_gym.agents import load_agent
     from psl_gym.fileio import FileFormatError
