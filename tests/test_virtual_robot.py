@@ -1,6 +1,7 @@
 """The driver against the virtual robot through a real pseudo-terminal: every command, every
 fault, and the ``psl-gym virtual-robot`` command line."""
 
+import contextlib
 import math
 import os
 import select
@@ -282,21 +283,27 @@ def test_the_line_rate_is_emulated():
         assert time.monotonic() - started >= 45 * 11 / 9600
 
 
-def test_the_command_line_prints_the_port_first():
+@contextlib.contextmanager
+def _command_line_robot(*options):
+    """``psl-gym virtual-robot KheperaLoad-v0 OPTIONS`` in a subprocess: the port it prints."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "psl_gym", "virtual-robot", "KheperaLoad-v0", "--stub-world"],
+        [sys.executable, "-m", "psl_gym", "virtual-robot", "KheperaLoad-v0", *options],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
-        port = process.stdout.readline().strip()
+        port = process.stdout.readline().strip()  # "" if the process died
         assert port.startswith("/dev/")
-        with KheperaDriver(port, timeout_s=1.0) as khepera:
-            assert khepera.read_proximity() == (50,) * 8
+        yield port
     finally:
         process.terminate()
         process.wait(timeout=10)
+
+
+def test_the_command_line_prints_the_port_first():
+    with _command_line_robot("--stub-world") as port, KheperaDriver(port, timeout_s=1.0) as khepera:
+        assert khepera.read_proximity() == (50,) * 8
 
 
 def test_the_simulated_world_backs_the_robot():
@@ -316,20 +323,8 @@ def test_the_simulated_world_backs_the_robot():
 
 
 def test_the_command_line_serves_the_simulated_world():
-    process = subprocess.Popen(
-        [sys.executable, "-m", "psl_gym", "virtual-robot", "KheperaLoad-v0", "--instant"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        port = process.stdout.readline().strip()
-        assert port.startswith("/dev/")
-        with KheperaDriver(port, timeout_s=1.0) as khepera:
-            assert len(khepera.read_proximity()) == 8
-    finally:
-        process.terminate()
-        process.wait(timeout=10)
+    with _command_line_robot("--instant") as port, KheperaDriver(port, timeout_s=1.0) as khepera:
+        assert len(khepera.read_proximity()) == 8
 
 
 def test_the_command_line_refuses_a_bad_env_id():
