@@ -113,3 +113,19 @@ def test_a_teacher_needs_a_khepera_task_and_a_reset_env():
         make_teacher(env).predict(np.zeros(8))
     with pytest.raises(ValueError, match="no teacher command"):
         command_name([0.3, 0.9], 20)
+
+
+@pytest.mark.parametrize(("env_id", "stop_level"), [("KheperaLoad-v0", 2), ("KheperaUnload-v0", 1)])
+def test_the_teacher_stops_at_the_cylinder_close_and_at_the_corner_medium(env_id, stop_level):
+    # The round cylinder reads medium at many angles; close stops are alike (teachers.py doc).
+    from psl_gym.agents.encoding import EventEncoder
+
+    for seed in (3, 4):
+        env = gym.make(env_id)
+        episode = run_episode(env, make_teacher(env), seed=seed, deterministic=True)
+        env.close()
+        names = [command_name(action, 20) for action in episode.actions]
+        first_stop = names.index("stop")
+        levels = EventEncoder().sequence_levels(np.asarray(episode.observations))
+        # levels[k]: what the teacher saw before its k-th command
+        assert max(levels[first_stop][2:4]) == stop_level, (seed, levels[first_stop])

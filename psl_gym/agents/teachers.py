@@ -7,8 +7,14 @@ the same command, so wherever a person could go by what the robot senses, the te
 
 - *What it sees through the robot* (the IR readings thresholded exactly as the PSL agent's
   encoder thresholds them): along a corridor it steers away from the side whose level is higher;
-  it stops when the front sensors read "medium" (the cylinder, the corner's wall); it slows
-  down for the unload corner where the right wall ends (the blind pile corridor opens).
+  it stops when the front sensors read "medium" at the corner's wall and "close" at the
+  cylinder; it slows down for the unload corner where the right wall ends (the blind pile
+  corridor opens). The round cylinder reads "medium" from about 4 cm, often on one front sensor
+  only, so stops there came at many angles and offsets, and PSL, seeing the corridor from a place
+  no demonstration had stopped at, drove on after loading instead of turning; driving on until
+  it reads "close" (2 cm, nearly touching, where the hands reach it just as well) makes the
+  stops alike (Task 1, paper scale, 24 demonstration seeds x 40 unseen layouts: 48 % -> 61 % of
+  rollouts; at the corner the same rule cost Task 3 12 points, 12 seeds x 40).
 - *What it sees with its eyes* (the env's privileged state, ``env.unwrapped``): the robot's
   heading along a corridor (it stops steering once the robot points along or away from the wall,
   and straightens a robot far off course), where a corner's turn starts and ends, when the hands
@@ -246,13 +252,19 @@ class Teacher:
             clockwise = error < 0
         return "spin right" if clockwise else "spin left"
 
-    def _approach_stop(self, spot: Point, heading: float, slow_down: Callable[[], bool]) -> str:
+    def _approach_stop(
+        self,
+        spot: Point,
+        heading: float,
+        slow_down: Callable[[], bool],
+        stop_level: int = MEDIUM,
+    ) -> str:
         """Drive along the corridor to ``spot``; slow down once ``slow_down()`` (a sensor cue)
-        has said so, stop when the front reads medium. Stopped where the hands do not come,
-        back up a little and try again."""
+        has said so, stop when the front reads ``stop_level``. Stopped where the hands do not
+        come, back up a little and try again."""
         if self.stage < self.retry_until:
             return "back"
-        if self._front_level() >= MEDIUM or _ahead_mm(self.pose, spot, heading) < -30.0:
+        if self._front_level() >= stop_level or _ahead_mm(self.pose, spot, heading) < -30.0:
             if self.base.world.drive.stopped and self.base.world.hands.state == "idle":
                 self.stopped_idle += 1
                 if self.stopped_idle > RETRY_AFTER_STAGES:  # the hands do not come: try again
@@ -268,9 +280,10 @@ class Teacher:
         return self._follow(heading, "slow" if self.slowing else "forward")
 
     def _approach_cylinder(self) -> str:
-        """To the loading spot, slowly all the way: the IR sees the cylinder only 4 cm off."""
+        """To the loading spot, slowly all the way: the IR sees the cylinder only 4 cm off;
+        stop when the front reads close (module docstring)."""
         layout = self.base.layout
-        return self._approach_stop(layout.load_spot, layout.load_heading, lambda: True)
+        return self._approach_stop(layout.load_spot, layout.load_heading, lambda: True, CLOSE)
 
     def _approach_corner(self) -> str:
         """To the unload corner: slow down where the right wall ends (the pile corridor)."""
