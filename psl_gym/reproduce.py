@@ -138,6 +138,7 @@ class Run:
     demo_stats: dict[str, dict[str, float]] = field(default_factory=dict)
     agents: dict[str, Any] = field(default_factory=dict)
     reports: dict[str, dict[str, Any]] = field(default_factory=dict)
+    training_seconds: dict[str, float] = field(default_factory=dict)  # env id -> reading + PSL
     timings: dict[str, float] = field(default_factory=dict)  # experiment -> seconds
     sections: dict[str, str] = field(default_factory=dict)  # report section -> markdown
 
@@ -239,8 +240,10 @@ def table1(run: Run, progress: bool) -> str:
 
     rows = []
     for env_id, dataset_ids in training_sets(run.datasets).items():
+        started = time.perf_counter()
         demos, sequences = load_sequences(dataset_ids, run.options.encoder())
         agent = train_agent(demos, sequences, run.options)
+        run.training_seconds[env_id] = time.perf_counter() - started
         agent.save(run.out_dir / f"{_task_stem(env_id)}.agent.json.gz")
         report = evaluate_policy_on_env(
             env_id, agent, run.scale.rollouts, run.evaluation_seed, progress=progress
@@ -447,7 +450,7 @@ def _psl_rows(run: Run) -> dict[str, dict[str, Any]]:
             "success_rate": report["success_rate"],
             "successes": report["successes"],
             "episodes": report["episodes"],
-            "seconds": run.timings.get("table1", 0.0) / max(1, len(run.reports)),
+            "seconds": run.training_seconds[env_id],
         }
         for env_id, report in run.reports.items()
     }
