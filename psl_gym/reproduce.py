@@ -552,7 +552,9 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="psl-reproduce", metavar="DIR", help="results folder")
     parser.add_argument("--quick", action="store_true", help="a much smaller run (under a minute)")
-    parser.add_argument("--seed", type=int, default=0, help="first demonstration seed")
+    from psl_gym.recording import seed_argument
+
+    parser.add_argument("--seed", type=seed_argument, default=0, help="first demonstration seed")
     parser.add_argument("--rollouts", type=int, default=None, help="evaluation episodes per task")
     parser.add_argument("--no-baselines", action="store_true", help="skip the SB3 baselines")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")

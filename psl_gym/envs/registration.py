@@ -6,8 +6,6 @@ import gymnasium as gym
 
 # (id, entry point, max_episode_steps at 10 Hz, extra register kwargs)
 ENV_SPECS: list[tuple[str, str, int | None, dict]] = [
-    # Filled in by the env modules' authors: e.g.
-    # ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),
     ("KheperaLoad-v0", "psl_gym.envs.load:KheperaLoadEnv", 600, {}),  # Task 1, 60 s
     ("KheperaCorridor-v0", "psl_gym.envs.corridor:KheperaCorridorEnv", 1200, {}),  # Task 2, 2 min
     ("KheperaUnload-v0", "psl_gym.envs.unload:KheperaUnloadEnv", 600, {}),  # Task 3, 60 s
