@@ -159,6 +159,9 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--algo {args.algo} needs at least one DATASET_ID")
     if args.algo == "ppo" and not args.env:
         raise CommandError("--algo ppo needs --env ENV_ID")
+    if args.algo != "ppo" and args.env_kwarg:
+        # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
+        raise CommandError(f"--env-kwarg is for --algo ppo only, not --algo {args.algo}")
     with user_errors():
         if args.algo == "bc":
             _baselines().train_bc(args.datasets, args.out, seed=args.seed)

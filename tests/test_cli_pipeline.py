@@ -186,6 +186,8 @@ def test_bc_and_ppo_go_to_the_baselines_module(datasets_path, tmp_path, capsys, 
     ]
     assert main(["train", "--algo", "ppo", "--out", out]) == 2
     assert "needs --env" in capsys.readouterr().err
+    assert main(["train", "a-v0", "--algo", "bc", "--out", out, "--env-kwarg", "max_speed=30"]) == 2
+    assert "--env-kwarg is for --algo ppo only" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "psl_gym.agents.baselines", None)  # not importable
     assert main(["train", "a-v0", "--algo", "bc", "--out", out]) == 2
     assert "baselines are not available" in capsys.readouterr().err
