@@ -22,6 +22,15 @@ class SequenceLearner:
     def from_dict(cls, payload: dict[str, Any]) -> Self:
         raise NotImplementedError
 
+    @classmethod
+    def _check_payload(cls, payload: Any) -> None:
+        """``ValueError`` unless ``payload`` is a ``to_dict()`` object of this learner."""
+        codec.require(payload, dict, "payload must be a JSON object")
+        if payload.get("learner") != cls.__name__:
+            raise ValueError(
+                f"payload holds learner {payload.get('learner')!r}, not {cls.__name__!r}"
+            )
+
     def predict_sequence(self, history: Sequence[Hashable], n: int) -> list[Hashable]:
         """``n`` events ahead (Sect. 3.2): append each prediction and predict again.
 

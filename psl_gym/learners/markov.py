@@ -96,9 +96,7 @@ class FirstOrderMarkov(SequenceLearner):
     @classmethod
     def from_dict(cls, payload: dict[str, Any]) -> FirstOrderMarkov:
         """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
-        codec.require(payload, dict, "payload must be a JSON object")
-        if payload.get("learner") != "FirstOrderMarkov":
-            raise ValueError(f"payload holds {payload.get('learner')!r}, not 'FirstOrderMarkov'")
+        cls._check_payload(payload)
         learner = cls()
         events = codec.decode_event_table(payload)
         for number, (event, successor, count, seen) in enumerate(

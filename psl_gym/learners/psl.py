@@ -373,9 +373,7 @@ class PSL(SequenceLearner):
     @classmethod
     def from_dict(cls, payload: dict[str, Any]) -> PSL:
         """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
-        codec.require(payload, dict, "payload must be a JSON object")
-        if payload.get("learner") != "PSL":
-            raise ValueError(f"payload holds learner {payload.get('learner')!r}, not 'PSL'")
+        cls._check_payload(payload)
         learner = cls(payload.get("max_length"), payload.get("confidence_update", "authors"))
         events = codec.decode_event_table(payload)
         nodes = [learner._root]

@@ -200,9 +200,7 @@ class SLearning(SequenceLearner):
     @classmethod
     def from_dict(cls, payload: dict[str, Any]) -> SLearning:
         """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
-        codec.require(payload, dict, "payload must be a JSON object")
-        if payload.get("learner") != "SLearning":
-            raise ValueError(f"payload holds {payload.get('learner')!r}, not 'SLearning'")
+        cls._check_payload(payload)
         learner = cls(payload.get("max_length"))
         events = codec.decode_event_table(payload)
         nodes, paths, keys = [learner._root], [[]], [[]]
