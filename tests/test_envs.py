@@ -281,6 +281,15 @@ def unload_and_push(drive, turn_away):
         drive.face(drive.layout.unload_heading + math.pi / 2 + 0.3)
 
 
+@pytest.mark.parametrize("env_id", ["KheperaLoad-v0", "KheperaUnload-v0"])
+def test_no_wall_stands_behind_the_robot_at_the_start(env_id):
+    # Corridors run on behind the start: the rear sensors read only their residual (far).
+    env = gym.make(env_id)
+    rear = [env.reset(seed=seed)[0][[6, 7]].max() for seed in range(60)]
+    env.close()
+    assert max(rear) < 200
+
+
 def test_unload_task_succeeds_after_pushing_backing_and_turning():
     drive = Driver("KheperaUnload-v0", seed=5)
     drive.go_to(drive.layout.unload_spot)

@@ -261,6 +261,22 @@ def test_loading_happens_only_when_the_robot_waits_at_the_spot():
     assert min(side) > 600  # the side sensors see the hands while the cylinder is placed
     assert max(front) < 200  # the cylinder has left the floor in front
     assert states[-1] == "idle" and world.hand_points == []
+    assert states.count("placing") == round(hands_module.LOAD_HOLD_S / 0.1)
+
+
+def test_the_loading_hands_keep_holding_the_cylinder_while_the_robot_turns():
+    world = nominal("load")
+    spot = world.layout.load_spot
+    teleport(world, spot[0], spot[1], math.pi / 2)
+    while world.hands.state != "placing":
+        world.advance(0.1)
+    world.set_wheel_speeds(-10, 10)  # a spin, as the teacher's before the hands let go
+    world.advance(0.5)
+    assert world.hands.state == "placing"  # loading goes on
+    readings = world.read_proximity()
+    assert min(readings[0], readings[5]) > 600  # the hands turned with the robot
+    run(world, -10, 10, 1.5)
+    assert world.carrying and world.hands.state == "idle"
 
 
 def test_loading_waits_for_the_robot_to_stand_still():

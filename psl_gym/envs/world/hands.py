@@ -4,8 +4,8 @@ Loading (a layout with a ``load_spot``): once the robot has stood still within
 ``HANDS_TOLERANCE_MM`` of the spot, facing ``load_heading`` within ``HANDS_HEADING_TOLERANCE_RAD``,
 with a cylinder on the floor within ``LOAD_REACH_MM`` of its centre, for a human reaction time
 (uniform in ``REACTION_S``, from the world's generator), a hand reaches for the cylinder
-(``REACH_S``), lifts it off the floor and holds it over the robot for ``PLACE_S`` while two hands
-stand at the robot's sides (only the side sensors see them); then the robot carries it.
+(``REACH_S``), lifts it off the floor and holds it over the robot for ``LOAD_HOLD_S`` while two
+hands stand at the robot's sides (only the side sensors see them); then the robot carries it.
 Unloading (a layout with an ``unload_spot``): the same wait with the robot carrying, then a hand
 reaches to the robot's right side (``REACH_S``), puts the cylinder down ``UNLOAD_PLACE_OFFSET_MM``
 to the right of the robot centre and stays beside it for ``PLACE_S``.
@@ -30,7 +30,10 @@ HANDS_HEADING_TOLERANCE_RAD = math.radians(35.0)
 LOAD_REACH_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM + 60.0  # robot centre to cylinder centre
 REACTION_S = (0.5, 1.5)  # the teacher does not act at once
 REACH_S = 0.5
-PLACE_S = 1.0
+# The hands steady the cylinder on the robot for 1.5 s: the teacher presses the turn key 1.1 s after
+# placing it, the paper's "one or two seconds", before they leave (agents/teachers.py).
+LOAD_HOLD_S = 1.5
+PLACE_S = 1.0  # the unloading hand stays beside the cylinder it put down
 HAND_RADIUS_MM = 10.0  # the fingers the IR sees
 # Robot centre to a hand at its side: 13 mm off the body, 14 mm from a side sensor, which reads
 # about 780 ("close"), while the 45-degree sensors miss it: "only the side sensors" see it.
@@ -139,7 +142,8 @@ class TeacherHands:
             self.timer_s -= dt_s
             if self.timer_s > 0.0:
                 return
-            self.state, self.timer_s = "placing", PLACE_S
+            self.state = "placing"
+            self.timer_s = LOAD_HOLD_S if self.job == "load" else PLACE_S
             if self.job == "load":
                 world.lift_cylinder(world.nearest_cylinder(pose[:2]))
                 world.show_hands(_at_sides(pose))
