@@ -1,11 +1,14 @@
 """The scripted teachers: they complete every task, deterministically, with keyboard commands."""
 
+import math
+from unittest.mock import PropertyMock, patch
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import psl_gym  # noqa: F401  (registers the envs)
-from psl_gym.agents.teachers import command_name, make_teacher
+from psl_gym.agents.teachers import HANDS_LEAVING_S, command_name, make_teacher
 from psl_gym.envs.spaces import native_speeds
 from psl_gym.evaluation import evaluate_policy_on_env
 from psl_gym.recording import run_episode
@@ -69,7 +72,7 @@ def test_the_teacher_only_sends_the_keyboard_commands(max_speed):
     assert {native_speeds(COMMANDS[name], max_speed) for name in ("forward", "stop")} <= used
 
 
-def test_the_teacher_turns_a_reaction_after_its_hands_left_one_to_two_s_after_placing():
+def test_the_teacher_turns_as_its_hands_leave_one_to_two_s_after_placing():
     env = gym.make("KheperaLoad-v0")
     episode = run_episode(env, make_teacher(env), seed=11, deterministic=True)
     env.close()
@@ -77,13 +80,18 @@ def test_the_teacher_turns_a_reaction_after_its_hands_left_one_to_two_s_after_pl
     assert names[0] == "slow"  # the cylinder is approached slowly, from the first stage
     placed = next(k for k, info in enumerate(episode.infos) if info["hands"] == "placing")
     loaded = next(k for k, info in enumerate(episode.infos) if info["carrying"])
-    spin = next(k for k in range(loaded, len(names)) if names[k].startswith("spin"))
+    spin = next(k for k in range(placed, len(names)) if names[k].startswith("spin"))
     assert set(names[placed:spin]) == {"stop"}
-    assert 2 <= spin - loaded <= 3  # a reaction time (0.2-0.3 s) after the hands left
     assert 10 <= spin - placed <= 20  # the paper's "one or two seconds" after placing
+    # The key comes while the hands still stand at the robot's sides (both side sensors read
+    # close whatever the stop's pose), at most HANDS_LEAVING_S before they leave.
+    assert episode.infos[spin]["hands"] == "placing"
+    assert min(episode.observations[spin][[0, 5]]) >= 500
+    assert 1 <= loaded - spin <= round(HANDS_LEAVING_S / 0.1) + 1
+    assert all(name == "spin left" for name in names[spin:loaded])
 
 
-def test_starting_after_the_hands_is_a_reaction_of_a_few_hundred_ms():
+def test_starting_after_the_unloading_hand_left_is_a_reaction_of_a_few_hundred_ms():
     env = gym.make("KheperaUnload-v0")
     episode = run_episode(env, make_teacher(env), seed=2, deterministic=True)
     env.close()
@@ -91,6 +99,24 @@ def test_starting_after_the_hands_is_a_reaction_of_a_few_hundred_ms():
     unloaded = next(k for k, info in enumerate(episode.infos) if info["phase"] == "push")
     moved = next(k for k in range(unloaded, len(names)) if names[k] != "stop")
     assert 2 <= moved - unloaded + 1 <= 3  # 0.2-0.3 s
+
+
+@pytest.mark.parametrize(
+    ("toward_wall_deg", "expected"), [(-5.0, "forward"), (5.0, "forward"), (12.0, "turn right")]
+)
+def test_along_a_corridor_the_teacher_leaves_a_robot_nearly_parallel_to_its_wall(
+    toward_wall_deg, expected
+):
+    env = gym.make("KheperaCorridor-v0")
+    env.reset(seed=0)
+    teacher = make_teacher(env)
+    teacher.predict(np.zeros(8))  # starts the teacher's episode
+    teacher.levels = np.array([1, 0, 0, 0, 0, 0, 0, 0])  # the left wall medium, the right far
+    east = 0.0  # the first leg; pointing left of it is pointing towards the left wall
+    pose = (0.0, 0.0, east + math.radians(toward_wall_deg))
+    with patch.object(type(teacher), "pose", new_callable=PropertyMock, return_value=pose):
+        assert teacher._follow(east) == expected
+    env.close()
 
 
 def test_predict_takes_one_env_batched_or_not():

@@ -16,25 +16,32 @@ the same command, so wherever a person could go by what the robot senses, the te
   stops alike (Task 1, paper scale, 24 demonstration seeds x 40 unseen layouts: 48 % -> 61 % of
   rollouts; at the corner the same rule cost Task 3 12 points, 12 seeds x 40).
 - *What it sees with its eyes* (the env's privileged state, ``env.unwrapped``): the robot's
-  heading along a corridor (it stops steering once the robot points along or away from the wall,
-  and straightens a robot far off course), where a corner's turn starts and ends, when the hands
-  have finished loading or unloading, when a spin has come round, how far the cylinder has been
-  pushed, and whether a stop missed the spot where the hands reach (it backs up, lines up and
-  tries again). The cylinder is approached slowly all the way: the IR sees it only 4 cm off.
+  heading along a corridor, where a corner's turn starts and ends, when its hands finish loading
+  or unloading, when a spin has come round, how far the cylinder has been pushed, and whether a
+  stop missed the spot where the hands reach (it backs up, lines up and tries again). Along a
+  corridor it steers away from the nearer wall only while the robot points towards it by more
+  than ``STEER_DEAD_BAND_RAD`` (8 degrees), and straightens a robot far off course; a person
+  leaves a robot nearly parallel to a wall alone, and steering by a heading PSL cannot see gave
+  it the same sensor history with different commands (no dead band: Task 1 84 % -> 73 %, Task 3
+  78 % -> 69 % of rollouts; 24 demonstration seeds x 40 unseen layouts each, paper scale). The
+  cylinder is approached slowly all the way: the IR sees it only 4 cm off.
 - *When*: changes that react to an event (starting to move after a wait, backing up) take
   effect a reaction time later (``REACTION_S``, drawn per reaction); steering, stopping at the
-  wall it watches coming and letting go of a spin are anticipated (one stage). After loading it
-  starts the turn from what it sees: a reaction time after its hands have left the robot. The
-  hands hold the cylinder on the robot for 1 s first, so the turn key comes 1.2-1.3 s after the
-  cylinder was set on the robot, within the paper's "one or two seconds" (Sect. 4.1); a pause
-  timed from nothing visible (1-2 s after the hands left) was far harder for PSL to repeat
-  (Task 1: 27 % against 45 % of 480 rollouts over six demonstration seeds). The first command
-  is sent at the first stage: a recording starts with the teacher's first key.
+  wall it watches coming and letting go of a spin are anticipated (one stage). After loading,
+  the teacher presses the turn key ``HANDS_LEAVING_S`` (0.4 s) before its own hands leave the
+  robot's sides: 1.1 s after it set the cylinder on the robot, the paper's "one or two seconds"
+  (Sect. 4.1). The cue is then the hands, which the side sensors read "close" at whatever pose
+  the robot stopped; turning a reaction time after they had left, PSL saw the corridor from the
+  stop's pose, often a pose no demonstration had stopped at, and drove on (Task 1: 43 % against
+  84 % of rollouts, as above). After unloading it starts a reaction time after the hand left
+  (turning as it leaves made no difference there). The first command is sent at the first
+  stage: a recording starts with the teacher's first key.
 - *Mistakes*: with ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
   and then steers the wrong way along a corridor for a few stages (``MISTAKE_RATE``,
   ``MISTAKE_S``) and then corrects it by its ordinary rules. As the paper notes, such mistakes
-  help the robot recover: on Task 2 PSL repeats far more laps when the demonstrations contain
-  them. ``deterministic=True`` (evaluation) makes none. The unload teacher makes none at all
+  help the robot recover: on Task 2 PSL repeats 87 % of laps when the demonstrations contain
+  them, 14 % when not (8 demonstration seeds x 20 unseen layouts). ``deterministic=True``
+  (evaluation) makes none. The unload teacher makes none at all
   (``mistake_rate``): its approach is a short run straight into the corner, where a wrong steer
   leaves no room to show a recovery, only a stop in a place no other demonstration has (Task 3,
   paper scale, 16 demonstration seeds x 40 unseen layouts: 45 % -> 60 % of rollouts).
@@ -84,7 +91,10 @@ CORNER_TURN_MM = 75.0  # start of a corner's turn: robot centre to the corner, a
 TURN_DONE_RAD = math.radians(22.0)  # a corner's turn ends this short of the new heading
 SPIN_DONE_RAD = math.radians(12.0)  # a spin is let go this short of its heading (it coasts)
 OFF_COURSE_RAD = math.radians(20.0)  # along a corridor, a heading this far off is corrected
-STRAIGHT_RAD = 0.0  # steering away from a wall ends once the robot points this far away (rad)
+# Along a corridor the teacher steers away from the nearer wall only while the robot points more
+# than this towards it: a robot nearly parallel to a wall is left alone (module docstring).
+STEER_DEAD_BAND_RAD = math.radians(8.0)
+HANDS_LEAVING_S = 0.4  # after loading, the turn key is pressed this long before the hands leave
 PUSH_MM = (90.0, 130.0)  # how far the teacher pushes the unloaded cylinder ("about 10 cm")
 BACK_AWAY_CLEAR_MM = 65.0  # robot edge to cylinder edge before turning away (the env wants 50)
 ROBOT_PLUS_CYLINDER_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM  # centre to centre, touching
@@ -171,14 +181,17 @@ class Teacher:
         self.stage = 0
         self.command = "stop"  # what the robot is doing (the latched key)
         self._pending_at: int | None = None  # stage at which a noticed change takes effect
+        self._anticipated = False  # this stage's change needs no reaction time (_hands_leaving)
         self._mistake_until = -1
         self.stopped_idle, self.retry_until = 0, -1  # for _approach_stop
         self.slowing = False
         self._task_begin()
 
     def _reaction_stages(self, old: str, new: str) -> int:
-        """Starting after a wait and stopping for what the robot meets are reactions; steering
-        and letting go of a spin the teacher watches and anticipates."""
+        """Starting after a wait and stopping for what the robot meets are reactions; steering,
+        letting go of a spin and moving on as its own hands leave the teacher anticipates."""
+        if self._anticipated:
+            return 1
         if old in REACTIONS_FROM or new in REACTIONS_TO:
             return max(1, round(self.rng.uniform(*REACTION_S) / STAGE_DURATION_S))
         return 1
@@ -186,7 +199,7 @@ class Teacher:
     def _next_command(self, deterministic: bool) -> str:
         """The latched command after this stage: a change the teacher notices takes effect a
         reaction time later, as whatever the situation wants by then."""
-        self._steering = False
+        self._steering = self._anticipated = False
         wanted = self._intend()
         if self.stage <= self._mistake_until:
             return self.command
@@ -223,21 +236,31 @@ class Teacher:
     def _front_level(self) -> int:
         return max(int(self.levels[i]) for i in FRONT)
 
+    def _hands_leaving(self) -> bool:
+        """Whether the hands that loaded the robot leave its sides within ``HANDS_LEAVING_S``:
+        the teacher, whose hands they are, presses the turn key now (anticipated, no reaction
+        time), while the robot still sees them (module docstring)."""
+        hands = self.base.world.hands
+        leaving = hands.state == "placing" and hands.job == "load"
+        leaving = leaving and hands.timer_s <= HANDS_LEAVING_S + 1e-6  # the timer steps in floats
+        self._anticipated = self._anticipated or leaving
+        return leaving
+
     def _follow(self, heading: float, speed: str = "forward") -> str:
         """Drive along a corridor that runs ``heading``: steer away from the nearer wall.
 
-        The rule reads the thresholded IR; a person also sees the robot's heading: it stops
-        steering away once the robot points away from the wall (``STRAIGHT_RAD``) and steers a
-        robot pointing far off the corridor's direction back (``OFF_COURSE_RAD``).
+        The rule reads the thresholded IR; a person also sees the robot's heading: it steers
+        away only while the robot points towards the wall by more than ``STEER_DEAD_BAND_RAD``
+        and steers a robot pointing far off the corridor's direction back (``OFF_COURSE_RAD``).
         """
         self._steering = True
         error = angle_difference(self.pose[2], heading)  # > 0: pointing left of the corridor
         left, right = self._side_levels()
         if abs(error) > OFF_COURSE_RAD:
             return "turn right" if error > 0 else "turn left"
-        if left > right and left >= MEDIUM and error > -STRAIGHT_RAD:
+        if left > right and left >= MEDIUM and error > STEER_DEAD_BAND_RAD:
             return "turn right"
-        if right > left and right >= MEDIUM and error < STRAIGHT_RAD:
+        if right > left and right >= MEDIUM and error < -STEER_DEAD_BAND_RAD:
             return "turn left"
         if left == right == CLOSE:
             return "slow"
@@ -296,8 +319,7 @@ class Teacher:
         self.turned = False
 
     def _turn_after_loading(self) -> str | None:
-        """Spin round to the way back once the hands have gone (starting after a wait is a
-        reaction: ``REACTION_S``); None once turned."""
+        """Spin round to the way back, from just before the hands leave; None once turned."""
         if self.turned:
             return None
         spin = self._spin_towards(self.base.layout.load_heading + math.pi, clockwise=False)
@@ -376,6 +398,8 @@ class LoadTeacher(Teacher):
 
     def _intend(self) -> str:
         layout, world = self.base.layout, self.base.world
+        if self._hands_leaving():
+            return self._turn_after_loading() or "stop"
         if world.hands.state != "idle":
             return "stop"
         if not world.carrying:
@@ -429,6 +453,8 @@ class DeliveryTeacher(Teacher):
 
     def _intend(self) -> str:
         world = self.base.world
+        if self._hands_leaving():
+            return self._turn_after_loading() or "stop"
         if world.hands.state != "idle":
             return "stop"
         if world.hands.loads == 0:
