@@ -11,7 +11,8 @@
 3. Fig. 3: PSL, S-Learning and a first-order Markov model on Case 1 (the Task 1
    demonstrations), Case 2 (the Task 4 demonstration) and Case 3 (the sine)
    (``comparison.csv``, ``comparison.png``);
-4. success against the number of demonstrations for Tasks 1-3 (``demonstrations.png``);
+4. success against the number of demonstrations for Tasks 1-3 (``demonstrations.png``), and
+   over several independent paper-scale demonstration sets (the success target's measurement);
 5. a demonstration beside a repetition for every task (``trajectory-*.png``);
 6. the Stable-Baselines3 baselines where SB3 is installed (:func:`run_baselines`).
 
@@ -66,6 +67,7 @@ PAPER_OUTCOME = {
 }
 EVALUATION_SEED_OFFSET = 10_000  # evaluation layouts are never demonstration layouts
 DEMO_SEED_STRIDE = 1_000  # each task's demonstrations start at seed + index * stride
+SET_SEED_STRIDE = 200  # demonstration set j of a task starts j * stride after its first set
 
 
 @dataclass(frozen=True)
@@ -76,20 +78,24 @@ class Scale:
     rollouts: int  # evaluation episodes per task (Table 1)
     curve_multiples: tuple[float, ...]  # learning curve: demonstrations as multiples of the above
     curve_rollouts: int
+    demonstration_sets: int  # paper-scale demonstration sets per task, Table 1's included
+    set_rollouts: int  # evaluation episodes per demonstration set
     baselines: bool  # run the SB3 baselines when available
 
 
-# The paper's minutes of demonstration (its Table 1 training events): Task 2's 18 laps of about
-# 29 s make ~8.7 min; our loading and unloading demonstrations are shorter than the paper's
-# (about 14 s and 11 s against its 22 s and 31 s), so 11 and 24 of them make its 2.6 and 4.6 min
-# (its counts made 1.8 and 1.7 min; the paper's minutes: Task 1 30 % -> 56 %, Task 3 56 % -> 62 %
-# of rollouts, 3 demonstration seeds x 80 unseen layouts). Task 4: its one demonstration of the
-# whole task.
+# The paper's minutes of demonstration (its Table 1 training events): Task 2's 19 laps of about
+# 27 s make its ~8.7 min; our loading and unloading demonstrations are shorter than the paper's
+# (about 14 s and 11 s against its 22 s and 31 s), so 11 and 25 of them make its 2.6 and 4.6 min
+# (its counts made 1.8 and 1.7 min and PSL repeated fewer: Task 1 30 % -> 56 %, Task 3 56 % ->
+# 62 % of rollouts when this was chosen, 3 demonstration seeds x 80 unseen layouts). Task 4: its
+# one demonstration of the whole task.
 PAPER_SCALE = Scale(
-    demonstrations={LOAD: 11, CORRIDOR: 18, UNLOAD: 24, DELIVERY: 1},
+    demonstrations={LOAD: 11, CORRIDOR: 19, UNLOAD: 25, DELIVERY: 1},
     rollouts=20,
     curve_multiples=(0.0, 0.5, 1.0, 2.0, 4.0),  # 0: a single demonstration
     curve_rollouts=20,
+    demonstration_sets=5,
+    set_rollouts=40,
     baselines=True,
 )
 QUICK_SCALE = Scale(
@@ -97,6 +103,8 @@ QUICK_SCALE = Scale(
     rollouts=3,
     curve_multiples=(0.0, 2.0),
     curve_rollouts=2,
+    demonstration_sets=2,
+    set_rollouts=2,
     baselines=False,
 )
 
@@ -362,6 +370,49 @@ def demonstration_curve(run: Run, progress: bool) -> str:
     return "\n".join(lines)
 
 
+def demonstration_sets(run: Run, progress: bool) -> str:
+    """PSL's success on Tasks 1-3 over independent paper-scale demonstration sets.
+
+    How well PSL repeats a task depends on which demonstrations it learned from: Table 1's set
+    is one draw. Each further set is recorded by the teacher on its own seeds (as many
+    demonstrations as Table 1's), PSL is trained on it to criterion, and every set's agent,
+    Table 1's included, is evaluated on the same ``set_rollouts`` unseen layouts.
+    """
+    from psl_gym.evaluation import evaluate_policy_on_env
+    from psl_gym.recording import record_dataset
+
+    lines = ["| Task | Success per demonstration set | All sets |", "|---|---|---|"]
+    for index, env_id in enumerate((LOAD, CORRIDOR, UNLOAD)):
+        counts = []
+        for number in range(run.scale.demonstration_sets):
+            if number == 0:
+                agent = run.agents[env_id]
+            else:
+                dataset_id = f"reproduce/{_task_stem(env_id)}-set{number}-v0"
+                record_dataset(
+                    env_id,
+                    dataset_id,
+                    episodes=run.scale.demonstrations[env_id],
+                    seed=run.seed + index * DEMO_SEED_STRIDE + number * SET_SEED_STRIDE,
+                    agent=run.options.teacher(),
+                    overwrite=True,
+                    progress=progress,
+                )
+                demos, sequences = load_sequences([dataset_id], run.options.encoder())
+                agent = train_agent(demos, sequences, run.options)
+            report = evaluate_policy_on_env(
+                env_id, agent, run.scale.set_rollouts, run.evaluation_seed, progress=progress
+            )
+            counts.append(report["successes"])
+        total, rollouts = sum(counts), run.scale.set_rollouts * len(counts)
+        per_set = ", ".join(f"{n}/{run.scale.set_rollouts}" for n in counts)
+        lines.append(
+            f"| {TASK_LABELS[env_id]} | {per_set} | {100 * total / rollouts:.0f} % "
+            f"({total}/{rollouts}) |"
+        )
+    return "\n".join(lines)
+
+
 def fallbacks(run: Run) -> str:
     """Each task's agent with every fallback (what it does where no hypothesis matches)."""
     from psl_gym.agents.psl_agent import FALLBACKS
@@ -483,6 +534,7 @@ def reproduce(
         ("fallbacks", "Where PSL has no hypothesis: the fallbacks", lambda: fallbacks(run)),
         ("fig3", "Fig. 3: PSL, S-Learning and 1MM", lambda: fig3(run)),
         ("curve", "Success against demonstrations", lambda: demonstration_curve(run, progress)),
+        ("sets", "Success over demonstration sets", lambda: demonstration_sets(run, progress)),
         ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
     ]
     if with_baselines:
@@ -518,6 +570,10 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         "curve": f"![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
         f"trained on the first N demonstrations, {scale.curve_rollouts} unseen layouts; "
         "beyond the paper-scale ones, more teacher demonstrations on further seeds.",
+        "sets": f"Each set: {scale.demonstrations[LOAD]}, {scale.demonstrations[CORRIDOR]} and "
+        f"{scale.demonstrations[UNLOAD]} teacher demonstrations of Tasks 1-3 on its own seeds "
+        f"(the first: Table 1's), PSL trained to criterion, {scale.set_rollouts} unseen layouts "
+        "(seeds as Table 1's).",
         "fallbacks": "The same agents as in Table 1, with each fallback; `repeat` and `stop` "
         "are the paper's robot (it kept going or waited for help), `nearest` puts the nearest "
         "known observation in place of an unseen one (a design bias beyond the paper's).",
@@ -582,7 +638,12 @@ def run(args: argparse.Namespace) -> int:
     if args.rollouts is not None:
         if args.rollouts < 1:
             raise CommandError(f"--rollouts must be at least 1, got {args.rollouts}")
-        scale = replace(scale, rollouts=args.rollouts, curve_rollouts=args.rollouts)
+        scale = replace(
+            scale,
+            rollouts=args.rollouts,
+            curve_rollouts=args.rollouts,
+            set_rollouts=args.rollouts,
+        )
     if not 0 < args.target_accuracy <= 1:
         raise CommandError(f"--target-accuracy must be in (0, 1], got {args.target_accuracy}")
     if args.max_passes < 1:

@@ -36,11 +36,14 @@ def test_a_quick_run_writes_the_report_figures_and_tables(quick_run):
     datasets = out / "datasets" / "reproduce"
     assert sorted(p.name for p in datasets.iterdir() if p.is_dir()) == [
         "corridor-more-v0",  # beyond the paper's amount: the learning curve's
+        "corridor-set1-v0",  # a further demonstration set (--quick: two sets)
         "corridor-v0",
         "delivery-v0",
         "load-more-v0",
+        "load-set1-v0",
         "load-v0",
         "unload-more-v0",
+        "unload-set1-v0",
         "unload-v0",
     ]
 
@@ -63,6 +66,21 @@ def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     for task in ("| Task 1 |", "| Task 2 |", "| Task 3 |", "| Task 4 |"):
         assert task in report
     assert "](comparison.png)" in report and "](trajectory-delivery.png)" in report
+
+
+def test_the_demonstration_sets_table_counts_every_sets_rollouts(quick_run):
+    _, out = quick_run
+    report = (out / "report.md").read_text()
+    section = report.split("## Success over demonstration sets")[1].split("## ")[0]
+    rows = [
+        line for line in section.splitlines() if line[:8] in ("| Task 1", "| Task 2", "| Task 3")
+    ]
+    assert [row.split(" |")[0] for row in rows] == ["| Task 1", "| Task 2", "| Task 3"]
+    for row in rows:
+        per_set, total = row.split(" | ")[1:3]
+        successes = [int(cell.split("/")[0]) for cell in per_set.split(", ")]
+        assert len(successes) == 2 and all(cell.endswith("/2") for cell in per_set.split(", "))
+        assert total.endswith(f"({sum(successes)}/4) |")
 
 
 def test_the_agents_keep_the_encoder_the_teachers_steered_by(quick_run):
