@@ -19,10 +19,11 @@ a threshold (a side wall, a stationary hand) then keeps one level instead of fli
 noise, which would break PSL's long matches exactly where it must time a pause. It needs the
 previous observation's levels: an episode is encoded in order, the agent keeps its last levels.
 The default margin, 0.1, is about the IR noise (+-10 %); ``hysteresis=0`` gives the plain
-thresholds. Measured in ``psl-gym reproduce`` (its teachers steering by the same levels; the
-paper's minutes of demonstration; 6 demonstration seeds x 80 unseen layouts): Task 3 43 % ->
-57 % of rollouts, Task 1 52 % -> 56 %, Task 2 94 % either way (4 seeds x 40). With the paper's
-demonstration counts (our demos are shorter) it helped Task 3 as much but cost Task 1 11 points.
+thresholds. Measured when it was chosen (2026-12-14, the teachers of then steering by the same
+levels; the paper's minutes of demonstration; 6 demonstration seeds x 80 unseen layouts):
+Task 3 43 % -> 57 % of rollouts, Task 1 52 % -> 56 %, Task 2 94 % either way (4 seeds x 40).
+With the paper's demonstration counts (our demos are shorter) it helped Task 3 as much but cost
+Task 1 11 points.
 
 >>> encoder = EventEncoder(hysteresis=0)
 >>> encoder.observation_event([0, 150, 199, 200, 499, 500, 1023, 30])
