@@ -230,6 +230,64 @@ def test_the_nearest_fallback_acts_on_the_closest_known_observation():
     assert action == (0, 0) and memory.no_match == 1
 
 
+Y_ALMOST_NEAR = (1,) * 7 + (0,)  # one level step from Y_NEAR
+ALMOST_NEAR = [300.0] * 7 + [20.0]
+
+
+def two_context_agent(fallback="nearest"):
+    # Y_ALMOST_NEAR is known, but only after a stop; after (20, 20) the robot saw Y_NEAR
+    agent = PSLAgent(fallback=fallback)
+    agent.fit(
+        [
+            [Y_FAR, (20, 20), Y_NEAR, (10, 10), Y_WALL],
+            [Y_WALL, (0, 0), Y_ALMOST_NEAR, (-10, -10), Y_FAR],
+        ],
+        target_accuracy=1.0,
+    )
+    return agent
+
+
+def test_an_observation_never_seen_after_the_action_stands_in_for_its_one_step_neighbour():
+    agent = two_context_agent()
+    assert agent.observations_after[(20, 20)] == {Y_NEAR}
+    action, memory = agent.act(EnvMemory(), FAR)
+    assert action == (20, 20)
+    action, memory = agent.act(memory, ALMOST_NEAR)
+    assert action == (10, 10) and memory.no_match == 1  # as after (20, 20) at Y_NEAR
+    assert memory.levels == Y_ALMOST_NEAR  # the encoder goes on from what it read
+    # the paper's robot (no "nearest"): PSL's one-event match, what followed the stop
+    _, memory = two_context_agent("repeat").act(EnvMemory(), FAR)
+    action, memory = two_context_agent("repeat").act(memory, ALMOST_NEAR)
+    assert action == (-10, -10) and memory.no_match == 0
+
+
+def test_only_a_one_level_neighbour_stands_in():
+    agent = two_context_agent()
+    _, memory = agent.act(EnvMemory(), FAR)
+    action, memory = agent.act(memory, WALL)  # known, never after (20, 20), 8 steps from Y_NEAR
+    assert memory.no_match == 0
+    assert action == agent.library.predict((Y_FAR, (20, 20), Y_WALL)) == (0, 0)
+
+
+def test_the_observations_after_each_action_are_saved_and_old_files_load(tmp_path):
+    agent = two_context_agent()
+    agent.save(tmp_path / "agent.json")
+    assert PSLAgent.load(tmp_path / "agent.json").observations_after == agent.observations_after
+    document = json.loads((tmp_path / "agent.json").read_text())
+    assert document["version"] == 2
+    document["version"] = 1  # before the table existed
+    del document["observations_after"]
+    (tmp_path / "old.json").write_text(json.dumps(document))
+    old = PSLAgent.load(tmp_path / "old.json")
+    assert old.observations_after == {}
+    _, memory = old.act(EnvMemory(), FAR)
+    assert old.act(memory, ALMOST_NEAR)[0] == (-10, -10)  # no table, no stand-in
+    document["version"], document["observations_after"] = 2, [[[20, 20], [[1, 2]]]]
+    (tmp_path / "bad.json").write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="observations after"):
+        PSLAgent.load(tmp_path / "bad.json")
+
+
 def test_an_unknown_fallback_is_refused_and_the_fallback_is_saved(tmp_path):
     with pytest.raises(ValueError, match="fallback"):
         PSLAgent(fallback="guess")

@@ -18,6 +18,17 @@ non-action event, the agent counts a *no-match* and, by ``fallback``:
   and the default: in ``psl-gym reproduce`` (its fallback table) ``repeat`` and ``stop`` leave
   the robot stuck in most Task 2 rollouts, where ``nearest`` completes nearly all of them.
 
+With ``"nearest"`` the agent also treats an observation it never saw *after the action it just
+took* in the demonstrations, but one level step (one sensor, one level) from one it did, as that
+one (counted as a no-match too). Such an observation usually differs by the sensor noise or a
+slightly different pose; PSL, finding no hypothesis that reaches back past it, would otherwise
+predict from the observation alone, i.e. from whichever task phase it was first seen in (a robot
+waiting in the unload corner spun round as after unloading when one sensor changed level).
+Measured with ``scripts/success_over_demo_sets.py`` (24 demonstration sets x 40 unseen layouts,
+paper scale): Task 3 79 % -> 88 % of rollouts, Task 2 87 % -> 88 %, Task 1 84 % -> 81 %;
+replacing with the nearest at any distance instead cost Task 1 and Task 2 most of their
+rollouts (55 %, 14 %).
+
 It follows Stable-Baselines3's ``predict`` so ``evaluate_policy`` works unchanged: batched
 observations ``(n, 8)`` carry one :class:`EnvMemory` per env in ``state``; ``episode_start``
 clears it. The history is capped at the longest hypothesis body, so a step costs the same at
@@ -47,12 +58,17 @@ from psl_gym.agents.encoding import (
     ObservationEvent,
     is_action_event,
 )
-from psl_gym.envs.spaces import DEFAULT_MAX_SPEED, check_max_speed, normalized_action
+from psl_gym.envs.spaces import (
+    DEFAULT_MAX_SPEED,
+    NUM_IR_SENSORS,
+    check_max_speed,
+    normalized_action,
+)
 from psl_gym.fileio import FileFormatError, read_json, write_json_atomic
 from psl_gym.learners import PSL, PassResult
 
 AGENT_FILE_FORMAT = "psl-agent"
-AGENT_FILE_VERSION = 1
+AGENT_FILE_VERSION = 2  # 2: the observations seen after each action (version 1 files lack them)
 STOP: ActionEvent = (0, 0)
 CRITERIA = ("events", "actions")  # what the training criterion counts
 FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
@@ -99,6 +115,8 @@ class PSLAgent:
         self.action_space = action_space
         self.training = dict(training or {})  # Table 1 figures of the last fit
         self.no_match_count = 0  # total fallbacks since the agent was made or loaded
+        # action event -> the observation events that followed it in the demonstrations
+        self.observations_after: dict[ActionEvent, set[ObservationEvent]] = {}
         self._refresh_history_cap()
 
     # ----------------------------------------------------------------- learning
@@ -156,6 +174,10 @@ class PSLAgent:
         if max_passes < 1:
             raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
         sequences = [list(sequence) for sequence in sequences]
+        for sequence in sequences:
+            for before, after in zip(sequence, sequence[1:], strict=False):
+                if is_action_event(before) and not is_action_event(after):
+                    self.observations_after.setdefault(before, set()).add(after)
         passes: list[PassResult] = []
         for pass_index in range(max_passes):
             traces = [self.library.learn(sequence) for sequence in sequences]
@@ -201,6 +223,7 @@ class PSLAgent:
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
         self._known_observations: np.ndarray | None = None  # for "nearest", built when needed
         self._known_set: set[Event] = set()
+        self._after_arrays: dict[ActionEvent, np.ndarray] = {}  # observations_after, as arrays
 
     def _nearest_known_observation(self, event: Event) -> Event | None:
         """The observation event ending some hypothesis body that is nearest to ``event``."""
@@ -217,14 +240,35 @@ class PSLAgent:
         distances = np.abs(self._known_observations - np.asarray(event)).sum(axis=1)
         return tuple(int(v) for v in self._known_observations[int(np.argmin(distances))])
 
+    def _stand_in_after(self, action: Event, event: ObservationEvent) -> ObservationEvent | None:
+        """An observation seen after ``action`` one level step from ``event``, where ``event``
+        itself never followed it (module docstring); None otherwise. Ties: the smallest."""
+        seen = self.observations_after.get(action)  # type: ignore[arg-type]
+        if not seen or event in seen:
+            return None
+        if action not in self._after_arrays:
+            self._after_arrays[action] = np.array(sorted(seen), dtype=np.int64)
+        known = self._after_arrays[action]
+        steps = np.abs(known - np.asarray(event)).sum(axis=1)
+        nearest = int(np.argmin(steps))
+        return tuple(int(v) for v in known[nearest]) if steps[nearest] == 1 else None
+
     # ------------------------------------------------------------------ acting
 
     def act(self, memory: EnvMemory, observation: Any) -> tuple[ActionEvent, EnvMemory]:
         """One stage for one env: the native speeds to send and the updated memory."""
         levels = self.encoder.observation_event(observation, memory.levels)
-        history = (*memory.history, levels)[-self._history_cap :]
-        predicted = self.library.predict(history)
         no_match = memory.no_match
+        history = (*memory.history, levels)[-self._history_cap :]
+        if self.fallback == "nearest" and memory.history:
+            stand_in = self._stand_in_after(memory.history[-1], levels)
+            if stand_in is not None:
+                predicted = self.library.predict((*history[:-1], stand_in))
+                if is_action_event(predicted):
+                    history = (*history[:-1], stand_in)
+                    no_match += 1
+                    self.no_match_count += 1
+        predicted = self.library.predict(history)
         if not is_action_event(predicted):
             no_match += 1
             self.no_match_count += 1
@@ -287,6 +331,10 @@ class PSLAgent:
                 "action_space": _space_to_json(serialize_space, self.action_space),
                 "training": self.training,
                 "fallback": self.fallback,
+                "observations_after": [
+                    [list(action), sorted(list(event) for event in events)]
+                    for action, events in sorted(self.observations_after.items())
+                ],
             },
             file_format=AGENT_FILE_FORMAT,
             version=AGENT_FILE_VERSION,
@@ -297,9 +345,9 @@ class PSLAgent:
         """Read a file written by :meth:`save`; raises ``FileFormatError`` naming the problem."""
         from minari.serialization import deserialize_space
 
-        document = read_json(path, file_format=AGENT_FILE_FORMAT, versions={AGENT_FILE_VERSION})
+        document = read_json(path, file_format=AGENT_FILE_FORMAT, versions={1, AGENT_FILE_VERSION})
         try:
-            return cls(
+            agent = cls(
                 PSL.from_dict(document["library"]),
                 encoder=EventEncoder.from_dict(document["encoder"]),
                 max_speed=document["max_speed"],
@@ -311,9 +359,11 @@ class PSLAgent:
                 training=document["training"],
                 fallback=document["fallback"],
             )
+            agent.observations_after = _observations_after(document.get("observations_after", []))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+        return agent
 
 
 def demonstration_events(demos: Any, encoder: EventEncoder | None = None) -> list[list[Event]]:
@@ -334,6 +384,16 @@ def _action_accuracy(sequences: list[list[Event]], traces: list[Any]) -> float:
                 total += 1
                 hits += bool(correct)
     return hits / total if total else 1.0
+
+
+def _observations_after(rows: Any) -> dict[ActionEvent, set[ObservationEvent]]:
+    """``observations_after`` from its file form: ``[[action, [observation, ...]], ...]``."""
+    table: dict[ActionEvent, set[ObservationEvent]] = {}
+    for action, events in rows:
+        if len(action) != 2 or any(len(event) != NUM_IR_SENSORS for event in events):
+            raise ValueError(f"observations after {action!r}: not 8 levels after 2 speeds")
+        table[(int(action[0]), int(action[1]))] = {tuple(int(v) for v in e) for e in events}
+    return table
 
 
 def _space_to_json(serialize: Any, space: spaces.Space | None) -> str | None:
