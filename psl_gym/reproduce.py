@@ -576,7 +576,9 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         "(seeds as Table 1's).",
         "fallbacks": "The same agents as in Table 1, with each fallback; `repeat` and `stop` "
         "are the paper's robot (it kept going or waited for help), `nearest` puts the nearest "
-        "known observation in place of an unseen one (a design bias beyond the paper's).",
+        "known observation in place of an unseen one, and the one-level neighbour seen after "
+        "the last action in place of one never seen after it (a design bias beyond the "
+        "paper's).",
         "table1": "In brackets: the paper's Table 1. Success: "
         f"{scale.rollouts} rollouts on unseen layouts (seeds from {run.evaluation_seed}); a "
         "rollout counts as stuck (the paper's 'needed help') after 10 s without moving. "
