@@ -46,6 +46,10 @@ the same command, so wherever a person could go by what the robot senses, the te
   leaves no room to show a recovery, only a stop in a place no other demonstration has (Task 3,
   paper scale, 16 demonstration seeds x 40 unseen layouts: 45 % -> 60 % of rollouts).
 
+The figures of the dead band and the turn were measured on 2026-12-15 with
+``scripts/success_over_demo_sets.py``, before the PSL agent's stand-in for observations never
+seen after the last action (``psl_agent``); the others when each rule was chosen.
+
 Random draws (reaction times, pauses, push distances, mistakes) come from the teacher's own
 generator, seeded at each episode start from the env's ``np_random``: an episode is fully
 determined by its reset seed. Task 4 is scripted as Tasks 1-3 in a row; the turn that looks like
