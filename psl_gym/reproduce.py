@@ -83,14 +83,14 @@ class Scale:
     baselines: bool  # run the SB3 baselines when available
 
 
-# The paper's minutes of demonstration (its Table 1 training events): Task 2's 19 laps of about
-# 27 s make its ~8.7 min; our loading and unloading demonstrations are shorter than the paper's
+# The paper's minutes of demonstration (its Table 1 training events): Task 2's 17 laps of about
+# 30 s make its ~8.7 min; our loading and unloading demonstrations are shorter than the paper's
 # (about 16 s and 11 s against its 22 s and 31 s), so 10 and 25 of them make its 2.6 and 4.6 min
 # (its counts made 1.8 and 1.7 min and PSL repeated fewer: Task 1 30 % -> 56 %, Task 3 56 % ->
 # 62 % of rollouts when this was chosen, 3 demonstration seeds x 80 unseen layouts). Task 4: its
 # one demonstration of the whole task.
 PAPER_SCALE = Scale(
-    demonstrations={LOAD: 10, CORRIDOR: 19, UNLOAD: 25, DELIVERY: 1},
+    demonstrations={LOAD: 10, CORRIDOR: 17, UNLOAD: 25, DELIVERY: 1},
     rollouts=20,
     curve_multiples=(0.0, 0.5, 1.0, 2.0, 4.0),  # 0: a single demonstration
     curve_rollouts=20,

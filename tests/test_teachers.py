@@ -102,21 +102,35 @@ def test_starting_after_the_unloading_hand_left_is_a_reaction_of_a_few_hundred_m
 
 
 @pytest.mark.parametrize(
-    ("toward_wall_deg", "expected"), [(-5.0, "forward"), (5.0, "forward"), (12.0, "turn right")]
+    ("toward_wall_deg", "expected"), [(-5.0, "slow"), (5.0, "slow"), (12.0, "turn right")]
 )
 def test_along_a_corridor_the_teacher_leaves_a_robot_nearly_parallel_to_its_wall(
     toward_wall_deg, expected
 ):
-    env = gym.make("KheperaCorridor-v0")
+    env = gym.make("KheperaLoad-v0")
     env.reset(seed=0)
     teacher = make_teacher(env)
     teacher.predict(np.zeros(8))  # starts the teacher's episode
     teacher.levels = np.array([1, 0, 0, 0, 0, 0, 0, 0])  # the left wall medium, the right far
-    east = 0.0  # the first leg; pointing left of it is pointing towards the left wall
-    pose = (0.0, 0.0, east + math.radians(toward_wall_deg))
+    north = math.pi / 2  # pointing left of the corridor is pointing towards the left wall
+    pose = (0.0, 0.0, north + math.radians(toward_wall_deg))
     with patch.object(type(teacher), "pose", new_callable=PropertyMock, return_value=pose):
-        assert teacher._follow(east) == expected
+        assert teacher._follow(north, "slow") == expected
     env.close()
+
+
+def test_the_lap_teachers_steer_until_parallel():
+    for env_id in ("KheperaCorridor-v0", "KheperaDelivery-v0"):
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        teacher = make_teacher(env)
+        teacher.predict(np.zeros(8))
+        teacher.levels = np.array([1, 0, 0, 0, 0, 0, 0, 0])
+        heading = teacher.legs[0][1]  # the first leg's direction
+        pose = (0.0, 0.0, heading + math.radians(5.0))
+        with patch.object(type(teacher), "pose", new_callable=PropertyMock, return_value=pose):
+            assert teacher._follow(heading) == "turn right"
+        env.close()
 
 
 def test_predict_takes_one_env_batched_or_not():

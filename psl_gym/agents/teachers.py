@@ -19,11 +19,12 @@ the same command, so wherever a person could go by what the robot senses, the te
   heading along a corridor, where a corner's turn starts and ends, when its hands finish loading
   or unloading, when a spin has come round, how far the cylinder has been pushed, and whether a
   stop missed the spot where the hands reach (it backs up, lines up and tries again). Along a
-  corridor it steers away from the nearer wall only while the robot points towards it by more
-  than ``STEER_DEAD_BAND_RAD`` (8 degrees), and straightens a robot far off course; a person
-  leaves a robot nearly parallel to a wall alone, and steering by a heading PSL cannot see gave
-  it the same sensor history with different commands (no dead band: Task 1 84 % -> 73 %, Task 3
-  78 % -> 69 % of rollouts; 24 demonstration seeds x 40 unseen layouts each, paper scale). The
+  corridor the teachers of Tasks 1 and 3 steer away from the nearer wall only while the robot
+  points towards it by more than ``STEER_DEAD_BAND_RAD`` (8 degrees), and all of them straighten
+  a robot far off course; a person leaves a robot nearly parallel to a wall alone, and steering
+  by a heading PSL cannot see gave it the same sensor history with different commands (no dead
+  band: Task 1 84 % -> 73 %, Task 3 78 % -> 69 % of rollouts; 24 demonstration seeds x 40 unseen
+  layouts each, paper scale; Task 2's laps went the other way, see ``CorridorTeacher``). The
   cylinder is approached slowly all the way: the IR sees it only 4 cm off.
 - *When*: changes that react to an event (starting to move after a wait, backing up) take
   effect a reaction time later (``REACTION_S``, drawn per reaction); steering, stopping at the
@@ -134,6 +135,7 @@ class Teacher:
     """
 
     mistake_rate = MISTAKE_RATE  # chance per corridor stage of a wrong steer (module docstring)
+    steer_dead_band_rad = STEER_DEAD_BAND_RAD  # along a corridor (module docstring)
 
     def __init__(self, env: Any, encoder: EventEncoder | None = None) -> None:
         self.env = env
@@ -254,7 +256,7 @@ class Teacher:
         """Drive along a corridor that runs ``heading``: steer away from the nearer wall.
 
         The rule reads the thresholded IR; a person also sees the robot's heading: it steers
-        away only while the robot points towards the wall by more than ``STEER_DEAD_BAND_RAD``
+        away only while the robot points towards the wall by more than ``steer_dead_band_rad``
         and steers a robot pointing far off the corridor's direction back (``OFF_COURSE_RAD``).
         """
         self._steering = True
@@ -262,9 +264,9 @@ class Teacher:
         left, right = self._side_levels()
         if abs(error) > OFF_COURSE_RAD:
             return "turn right" if error > 0 else "turn left"
-        if left > right and left >= MEDIUM and error > STEER_DEAD_BAND_RAD:
+        if left > right and left >= MEDIUM and error > self.steer_dead_band_rad:
             return "turn right"
-        if right > left and right >= MEDIUM and error < -STEER_DEAD_BAND_RAD:
+        if right > left and right >= MEDIUM and error < -self.steer_dead_band_rad:
             return "turn left"
         if left == right == CLOSE:
             return "slow"
@@ -418,7 +420,14 @@ class LoadTeacher(Teacher):
 
 
 class CorridorTeacher(Teacher):
-    """Task 2: follow the corridors and take each corner of ``layout.route`` in turn."""
+    """Task 2: follow the corridors and take each corner of ``layout.route`` in turn.
+
+    It steers until the robot points along the corridor (no dead band): at full speed along
+    half-metre legs a robot left 8 degrees towards a wall closes on it 2 mm a stage, and PSL
+    repeated fewer laps (24 demonstration sets x 40 unseen layouts: 87 % without, 76 % with).
+    """
+
+    steer_dead_band_rad = 0.0
 
     def _task_begin(self) -> None:
         layout = self.base.layout
@@ -450,7 +459,12 @@ class UnloadTeacher(Teacher):
 
 
 class DeliveryTeacher(Teacher):
-    """Task 4: Task 1's loading, the corridors to the unload corner, Task 3's unloading."""
+    """Task 4: Task 1's loading, the corridors to the unload corner, Task 3's unloading.
+
+    Most of its way is Task 2's driving, so it steers as Task 2's teacher does (no dead band).
+    """
+
+    steer_dead_band_rad = 0.0
 
     def _task_begin(self) -> None:
         layout = self.base.layout
