@@ -24,10 +24,10 @@ one (counted as a no-match too). Such an observation usually differs by the sens
 slightly different pose; PSL, finding no hypothesis that reaches back past it, would otherwise
 predict from the observation alone, i.e. from whichever task phase it was first seen in (a robot
 waiting in the unload corner spun round as after unloading when one sensor changed level).
-Measured with ``scripts/success_over_demo_sets.py`` (24 demonstration sets x 40 unseen layouts,
-paper scale): Task 3 79 % -> 88 % of rollouts, Task 2 87 % -> 88 %, Task 1 84 % -> 81 %;
-replacing with the nearest at any distance instead cost Task 1 and Task 2 most of their
-rollouts (55 %, 14 %).
+Measured with ``scripts/success_over_demo_sets.py`` (paper scale, 40 unseen layouts per
+demonstration set): Task 3 80 % -> 89 % of rollouts, Task 1 78 % -> 81 % (48 sets each), Task 2
+85 % -> 86 % (24 sets); replacing with the nearest at any distance instead cost Task 1 and
+Task 2 most of their rollouts (55 % and 14 %, with the teachers of then).
 
 It follows Stable-Baselines3's ``predict`` so ``evaluate_policy`` works unchanged: batched
 observations ``(n, 8)`` carry one :class:`EnvMemory` per env in ``state``; ``episode_start``

@@ -49,7 +49,8 @@ the same command, so wherever a person could go by what the robot senses, the te
 
 The figures of the dead band and the turn were measured on 2026-12-15 with
 ``scripts/success_over_demo_sets.py``, before the PSL agent's stand-in for observations never
-seen after the last action (``psl_agent``); the others when each rule was chosen.
+seen after the last action (``psl_agent``) and before Task 1's teacher drove back slowly (11
+demonstrations a set then); the others when each rule was chosen.
 
 Random draws (reaction times, pauses, push distances, mistakes) come from the teacher's own
 generator, seeded at each episode start from the env's ``np_random``: an episode is fully
