@@ -1,13 +1,13 @@
 """PSL's success on one task over many independent demonstration sets: the teacher measurements.
 
 ``psl-gym reproduce`` measures 5 sets x 40 layouts per task; the figures in
-``psl_gym/agents/teachers.py`` and the README come from this script at 24 sets x 40 layouts
-(960 rollouts a task), where a few points of difference are more than noise. Set ``s`` holds the
-teacher's demonstrations on seeds ``1000 s ...`` and is evaluated on layouts ``10000 + 100 s ...``
-(never demonstrated). Episodes stay in memory: no Minari datasets are written.
+``psl_gym/agents/teachers.py``, ``psl_agent.py`` and the README come from this script at 24 or
+48 sets x 40 layouts (960 or 1920 rollouts a task), where a few points are more than noise.
+Set ``s`` holds the teacher's demonstrations on seeds ``1000 s ...`` and is evaluated on layouts
+``10000 + 100 s ...`` (never demonstrated). Episodes stay in memory: no Minari datasets are written.
 
-    python scripts/success_over_demo_sets.py KheperaLoad-v0 --demos 11
-    python scripts/success_over_demo_sets.py KheperaUnload-v0 --demos 25 --sets 24
+    python scripts/success_over_demo_sets.py KheperaLoad-v0 --demos 10 --sets 48
+    python scripts/success_over_demo_sets.py KheperaUnload-v0 --demos 25
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -175,7 +176,7 @@ class PSLAgent:
             raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
         sequences = [list(sequence) for sequence in sequences]
         for sequence in sequences:
-            for before, after in zip(sequence, sequence[1:], strict=False):
+            for before, after in pairwise(sequence):
                 if is_action_event(before) and not is_action_event(after):
                     self.observations_after.setdefault(before, set()).add(after)
         passes: list[PassResult] = []
@@ -260,15 +261,20 @@ class PSLAgent:
         levels = self.encoder.observation_event(observation, memory.levels)
         no_match = memory.no_match
         history = (*memory.history, levels)[-self._history_cap :]
+        predicted = None
         if self.fallback == "nearest" and memory.history:
             stand_in = self._stand_in_after(memory.history[-1], levels)
             if stand_in is not None:
-                predicted = self.library.predict((*history[:-1], stand_in))
+                with_stand_in = (*history[:-1], stand_in)
+                predicted = self.library.predict(with_stand_in)
                 if is_action_event(predicted):
-                    history = (*history[:-1], stand_in)
+                    history = with_stand_in
                     no_match += 1
                     self.no_match_count += 1
-        predicted = self.library.predict(history)
+                else:
+                    predicted = None
+        if predicted is None:
+            predicted = self.library.predict(history)
         if not is_action_event(predicted):
             no_match += 1
             self.no_match_count += 1
