@@ -11,6 +11,7 @@ from helpers import FAKE_ID, DriveToWall
 from psl_gym.cli import main
 from psl_gym.data.datasets import DatasetWriter, dataset_max_speed, load_dataset
 from psl_gym.data.episodes import EpisodeRecorder
+from psl_gym.experiments import protocol
 from psl_gym.experiments.protocol import TASKS as PROTOCOL_TASKS
 from psl_gym.experiments.recording import record_dataset
 
@@ -161,6 +162,8 @@ def test_record_train_evaluate_a_task_with_the_teacher(datasets_path, tmp_path, 
     report = json.loads(out)
     assert status == 0 and report["episodes"] == 2 and 0 <= report["success_rate"] <= 1
     assert "approach" in report["phases_reached"]
+    # without --seed: the protocol's development layouts, never the demonstrations' seeds
+    assert report["seed"] == protocol.layout_seeds("KheperaLoad-v0", 0, 1, kind="development")[0]
 
 
 def test_bc_and_ppo_go_to_the_baselines_trainers(datasets_path, tmp_path, capsys, monkeypatch):

@@ -1,9 +1,13 @@
 """Evaluate an agent (or the scripted teacher) on an env: success, phases, collisions, help needed.
 
-``psl-gym evaluate KheperaLoad-v0 --agent load.agent.json.gz --episodes 20 --seed 1000``
-plays 20 episodes (seeds 1000, 1001, ...) and reports the success rate, the task phases reached,
+``psl-gym evaluate KheperaLoad-v0 --agent load.agent.json.gz --episodes 20 --seed 500000``
+plays 20 episodes (seeds 500000, 500001, ...) and reports the success rate, the task phases reached,
 collisions, steps, the agent's no-match fallbacks and the episodes where the robot got stuck
 (the paper's "needed help"). ``--json`` prints one JSON object instead.
+
+Without ``--seed`` a psl-gym task plays the benchmark protocol's development layouts of set 0
+(docs/benchmark.md): the layouts to try an agent on while working on it. Its test layouts, which
+give the reported figures, are ``psl-gym benchmark``'s; the demonstrations' seeds are neither.
 
 Stuck: in an episode it did not complete, the robot stayed within 20 mm and 20 degrees of one
 pose for 10 s (``--stuck-after``), standing or pushing against a wall; the episode ends there,
@@ -56,12 +60,24 @@ def format_report(report: dict[str, Any]) -> str:
     )
 
 
+def default_seed(env_id: str) -> int:
+    """The first development layout of set 0 for a psl-gym task; 0 for any other env."""
+    from psl_gym.experiments import protocol
+
+    if env_id not in protocol.TASKS:
+        return 0
+    return protocol.layout_seeds(env_id, 0, 1, kind="development")[0]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--agent", required=True, metavar="FILE|teacher", help="who drives")
     parser.add_argument("--episodes", type=int, default=20, help="episodes to play (default 20)")
     parser.add_argument(
-        "--seed", type=seed_argument, default=1000, help="seed of the first episode"
+        "--seed",
+        type=seed_argument,
+        default=None,
+        help="seed of the first episode (default: the task's development layouts of set 0)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_env_kwargs_argument(parser)
@@ -89,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.plot and not args.dataset:
         raise CommandError("--plot needs --dataset ID (the demonstrations to plot)")
+    if args.seed is None:
+        args.seed = default_seed(args.env_id)
     with user_errors():
         if args.plot:
             check_dataset_env_id(load_dataset(args.dataset), args.env_id)  # before any episode
