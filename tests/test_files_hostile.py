@@ -526,11 +526,11 @@ def test_a_bad_max_speed_in_the_env_spec_is_refused(datasets_path, speed):
 
 
 def test_metadata_that_is_no_json_or_too_big(datasets_path, monkeypatch):
-    import psl_gym.data.datasets as datasets
+    import psl_gym.data.metadata as metadata
 
     record("junk-v0", episodes=1)
     path = dataset_path("junk-v0") / "data" / "metadata.json"
-    monkeypatch.setattr(datasets, "MAX_METADATA_BYTES", 1000)
+    monkeypatch.setattr(metadata, "MAX_METADATA_BYTES", 1000)
     with pytest.raises(InputError, match="'junk-v0' cannot be read: .*larger than 1000 bytes"):
         load_dataset("junk-v0")
     path.write_text("{not json")

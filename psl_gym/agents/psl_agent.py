@@ -512,7 +512,7 @@ def _space_to_json(serialize: Any, space: spaces.Space | None) -> str | None:
 
 def _space_from_json(text: Any) -> spaces.Space | None:
     """A space of the file (checked before it is built: a Box may not ask for terabytes)."""
-    from psl_gym.data.datasets import space_from_json
+    from psl_gym.data.metadata import space_from_json
 
     if text is None:
         return None

@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from psl_gym import fileio
 from psl_gym.agents.loading import load_agent
 from psl_gym.agents.psl_agent import PSLAgent
-from psl_gym.data import datasets
+from psl_gym.data import datasets, metadata
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
 from psl_gym.experiments.comparison import read_sequence_file, write_sequence_file
@@ -153,7 +153,7 @@ def load_case(suite: str, load: Any, path: Path, data: bytes, watched: Path) -> 
 @pytest.fixture()
 def low_limit(monkeypatch):
     monkeypatch.setattr(fileio, "MAX_INFLATED_BYTES", SMALL_LIMIT)
-    monkeypatch.setattr(datasets, "MAX_METADATA_BYTES", SMALL_LIMIT)
+    monkeypatch.setattr(metadata, "MAX_METADATA_BYTES", SMALL_LIMIT)
 
 
 def good_document(save: Any, folder: Path) -> dict:
