@@ -64,10 +64,15 @@ CONTEXT_FILE_VERSION = 1
 # Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations.
 DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
 DEFAULT_MARGIN = 0.3  # familiarity a context needs above the active one to take over
-DEFAULT_EVIDENCE = "events"
-DEFAULT_FRACTION = 1.0  # share of its predicted length after which a context hands over
+DEFAULT_EVIDENCE = "observations"
+DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
+DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
 DEFAULT_SWITCH_COST = 10.0  # mispredicted events a switch costs in segmenting a demonstration
+DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
+# The upper layer's first event of every stream: without it the first segment has no history,
+# and a context that also comes later in the task could not tell its first length from its last.
+UPPER_START = "<start>"
 
 
 def travel(action: Event) -> float:
@@ -101,6 +106,7 @@ class ContextMemory:
     inner: EnvMemory = EnvMemory()
     upper: tuple = ()
     since: float = 0.0  # how far the robot drove in the active context (``travel``)
+    lead: float = 0.0  # the expected next context's best recent lead in scores (CUSUM)
     next_context: int = -1
     expected: float = 0.0
     started: bool = False
@@ -124,10 +130,14 @@ class ContextAgent:
         margin: float = DEFAULT_MARGIN,
         evidence: str = DEFAULT_EVIDENCE,
         fraction: float = DEFAULT_FRACTION,
+        depth_cap: float | None = DEFAULT_DEPTH_CAP,
+        threshold: float = DEFAULT_THRESHOLD,
         training: dict[str, Any] | None = None,
     ) -> None:
         if not contexts:
             raise ValueError("a context agent needs at least one context")
+        if UPPER_START in contexts:
+            raise ValueError(f"{UPPER_START!r} cannot name a context (the upper layer's start)")
         if evidence not in EVIDENCE:
             raise ValueError(f"evidence must be one of {EVIDENCE}, got {evidence!r}")
         if not tau >= 1 or not 0 <= margin <= 1 or not 0 < fraction <= 4:
@@ -135,6 +145,10 @@ class ContextAgent:
                 f"need tau >= 1, 0 <= margin <= 1, 0 < fraction <= 4; got {tau}, {margin}, "
                 f"{fraction}"
             )
+        if depth_cap is not None and not 1 <= depth_cap <= 1000:
+            raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
+        if not 0 < threshold < math.inf:
+            raise ValueError(f"threshold must be positive and finite, got {threshold}")
         self.contexts = list(contexts)
         self.agents = list(contexts.values())
         if not 0 <= start < len(self.agents):
@@ -147,6 +161,8 @@ class ContextAgent:
         self.observation_space = observation_space
         self.action_space = action_space
         self.tau, self.margin, self.evidence, self.fraction = tau, margin, evidence, fraction
+        self.depth_cap = depth_cap
+        self.threshold = threshold
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
@@ -190,7 +206,7 @@ class ContextAgent:
         streams = []
         for sequence in composites:
             labels = self.segment(sequence, switch_cost=switch_cost)
-            stream: list = []
+            stream: list = [UPPER_START]
             for index, label in enumerate(labels):
                 if index == 0 or label != labels[index - 1]:
                     stream += [self.contexts[label], 0.0]
@@ -201,12 +217,12 @@ class ContextAgent:
             )
         upper = PSL()
         upper.train_until(streams, target_accuracy=1.0)
-        firsts = [self._upper_names[stream[0]] for stream in streams if stream]
+        firsts = [self._upper_names[stream[1]] for stream in streams if len(stream) > 1]
         self.upper = upper
         self.start = max(set(firsts), key=firsts.count) if firsts else self.start
         self.training["upper"] = {
             "composites": len(composites),
-            "segments": [stream[::2] for stream in streams],
+            "segments": [stream[1::2] for stream in streams],
             "size": len(upper),
         }
         return streams
@@ -250,13 +266,18 @@ class ContextAgent:
     def _scores(self, history: Sequence[Event], observation: Event) -> np.ndarray:
         """Each context's score for the observation after ``history`` (which ends with the
         action taken) and, for ``"events"``, for that action after the history before it."""
-        return np.array(
-            [forward_score(a.library, history, observation, self.evidence) for a in self.agents]
+        scores = np.array(
+            [
+                forward_score(a.library, history, observation, self.evidence, self.depth_cap)
+                for a in self.agents
+            ]
         )
+        best = scores.max()
+        return scores / best if self.depth_cap is not None and best > 0 else scores
 
     def _begin(self, memory: ContextMemory, active: int, finished: int) -> ContextMemory:
         """``memory`` with ``active`` begun: the upper layer's history and predictions."""
-        upper: tuple = memory.upper
+        upper: tuple = memory.upper if memory.started else (UPPER_START,)
         if memory.started and self.upper is not None:
             upper = (*upper, duration_bin(finished))
         upper = (*upper, self.contexts[active])
@@ -272,6 +293,7 @@ class ContextAgent:
             active=active,
             upper=upper[-64:],
             since=0.0,
+            lead=0.0,
             next_context=next_context,
             expected=expected,
             started=True,
@@ -289,22 +311,25 @@ class ContextAgent:
         if len(self.agents) == 1:
             return memory
         old = np.asarray(memory.familiarity)
+        active, lead = memory.active, memory.lead
         if memory.events and is_action_event(memory.events[-1]):
-            old = decayed(old, self._scores(memory.events, observation), self.tau)
+            scores = self._scores(memory.events, observation)
+            old = decayed(old, scores, self.tau)
+            if memory.next_context >= 0:
+                lead = max(0.0, lead + scores[memory.next_context] - scores[active])
         familiarity = tuple(float(value) for value in old)
-        active = memory.active
         since = memory.since + (travel(memory.events[-1]) if memory.events else 0.0)
         if self.upper is None:  # any context may take over
             best = max(range(len(self.agents)), key=lambda c: familiarity[c])
             switch = familiarity[best] > familiarity[active] + self.margin
         elif memory.next_context >= 0:  # only the one the upper layer expects next
             best = memory.next_context
-            switch = familiarity[best] > familiarity[active] + self.margin or (
+            switch = lead > self.threshold or (
                 bool(memory.expected) and since >= self.fraction * memory.expected
             )
         else:  # past what the composite demonstrations showed: the active context stays
             best, switch = active, False
-        updated = replace(memory, familiarity=familiarity, since=since)
+        updated = replace(memory, familiarity=familiarity, since=since, lead=float(lead))
         if not switch:
             return updated
         switched = self._begin(updated, best, since)
@@ -406,6 +431,8 @@ class ContextAgent:
                     "margin": self.margin,
                     "evidence": self.evidence,
                     "fraction": self.fraction,
+                    "depth_cap": self.depth_cap,
+                    "threshold": self.threshold,
                 },
                 "training": self.training,
             },
@@ -458,11 +485,18 @@ class ContextAgent:
                 margin=float(switching["margin"]),
                 evidence=switching["evidence"],
                 fraction=float(switching["fraction"]),
+                depth_cap=_optional_float(switching.get("depth_cap")),
+                threshold=float(switching.get("threshold", DEFAULT_THRESHOLD)),
                 training=document["training"],
             )
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _optional_float(value: Any) -> float | None:
+    """A file's number or None (files written before ``depth_cap`` existed scored 0/1)."""
+    return None if value is None else float(value)
 
 
 def is_context_agent_file(path: str | os.PathLike) -> bool:

@@ -26,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         required=True,
         metavar="AGENT",
-        help="teacher, psl, psl-repeat, psl-stop, psl-nearest, bc, psl-contexts, or an agent file "
-        "(repeatable)",
+        help="teacher, psl, psl-repeat, psl-stop, psl-nearest, bc, psl-contexts, "
+        "psl-contexts-repeat, or an agent file (repeatable)",
     )
     parser.add_argument(
         "--sets", type=int, default=BENCHMARK_SETS, help="demonstration sets per task"

@@ -13,6 +13,7 @@ executor or the number of workers; results are pooled over sets, never picked.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -63,10 +64,10 @@ def _psl_trainer(fallback: str) -> Callable[..., Any]:
     return train
 
 
-def _contexts_trainer(demos: Demonstrations, **_: Any) -> Any:
+def _contexts_trainer(demos: Demonstrations, fallback: str = "nearest", **_: Any) -> Any:
     from psl_gym.experiments.recognition import fit_contexts
 
-    return fit_contexts(demos)
+    return fit_contexts(demos, fallback=fallback)
 
 
 def _bc_trainer(demos: Demonstrations, **options: Any) -> Any:
@@ -82,6 +83,7 @@ TRAINED_AGENTS: dict[str, Callable[..., Any]] = {
     "psl": _psl_trainer("nearest"),
     **{f"psl-{fallback}": _psl_trainer(fallback) for fallback in FALLBACKS},
     "psl-contexts": _contexts_trainer,  # one library per task's demonstrations, Task 4 on top
+    "psl-contexts-repeat": functools.partial(_contexts_trainer, fallback="repeat"),
     "bc": _bc_trainer,
 }
 

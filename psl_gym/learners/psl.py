@@ -388,6 +388,14 @@ class PSL(SequenceLearner):
             raise
         return None if best is None else self._heads[self._select(best.hyps)]
 
+    def match(self, history: Sequence[Hashable]) -> tuple[Hashable | None, int]:
+        """:meth:`predict`'s event and the length of the body it came from (``(None, 0)`` when
+        nothing matches): how much of the history the prediction rests on."""
+        if len(history) == 0:
+            return None, 0
+        best, depth = self._deepest(history, len(history))
+        return (None, 0) if best is None else (self._heads[self._select(best.hyps)], depth)
+
     # -- inspection ------------------------------------------------------------------------
 
     def _walk(self) -> Iterator[tuple[tuple, _Node]]:
