@@ -1,10 +1,11 @@
 """Development figures of the context agent (development seeds only, never the test layouts).
 
 For each demonstration set: the time to train all four agents (Tasks 1-3: one context each;
-Task 4: Tasks 1-3 as contexts, its demonstration for the upper layer), recognition of
-held-out Task 4 teacher demonstrations (development layout seeds) against the phases, and the
-cost of an act at Task 4 size against single-library PSL trained on the same demonstrations,
-both replaying the observations of one Task 4 teacher episode, in the same run.
+Task 4: Tasks 1-3 as contexts, its demonstration for the upper layer), recognition by the
+Task 4 agent of held-out teacher demonstrations (development layout seeds) against the phases:
+of Task 4, and of Tasks 1-3 after their first 2 s; and the cost of an act at Task 4 size
+against single-library PSL trained on the same demonstrations, both replaying the
+observations of one Task 4 teacher episode, in the same run.
 
     PYTHONPATH=. python3 scripts/contexts_dev.py --sets 3 --held-out 6
 """
@@ -47,12 +48,30 @@ def subset(demos: Demonstrations, env_id: str) -> Demonstrations:
     )
 
 
+def parse_option(text: str) -> tuple[str, float | str | None]:
+    name, _, value = text.partition("=")
+    if value == "none":
+        return name, None
+    try:
+        return name, float(value)
+    except ValueError:
+        return name, value
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sets", type=int, default=3)
     parser.add_argument("--held-out", type=int, default=6, help="Task 4 demos to recognize")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a ContextAgent option (a number, or a word: evidence=events), repeatable",
+    )
     args = parser.parse_args()
+    options = dict(parse_option(text) for text in args.option)
     rows = []
     for set_index in range(args.sets):
         seeds = [
@@ -62,8 +81,8 @@ def main() -> None:
         demos = benchmark.demonstrations(seeds)
         started = time.perf_counter()
         for task in (protocol.LOAD, protocol.CORRIDOR, protocol.UNLOAD):
-            fit_contexts(subset(demos, task))
-        agent = fit_contexts(demos)
+            fit_contexts(subset(demos, task), **options)
+        agent = fit_contexts(demos, **options)
         train_s = time.perf_counter() - started
         held = benchmark.demonstrations(
             [
@@ -78,6 +97,13 @@ def main() -> None:
             ]
         )
         recognition = recognize_demonstrations(agent, held)
+        parts = {}
+        for task in (protocol.LOAD, protocol.CORRIDOR, protocol.UNLOAD):
+            seeds = protocol.layout_seeds(task, set_index, args.held_out, kind="development")
+            alone = benchmark.demonstrations([(task, tuple(seeds))])
+            parts[task.removeprefix("Khepera")] = round(
+                recognize_demonstrations(agent, alone, after_s=2.0)["accuracy"], 3
+            )
         single = fit_psl(demos)
         observations = np.stack(held.episodes[0].observations)
         contexts_us = act_cost_us(agent, observations, args.repeats)
@@ -90,6 +116,7 @@ def main() -> None:
                 task.removeprefix("Khepera"): round(value["accuracy"], 3)
                 for task, value in recognition["per_context"].items()
             },
+            "tasks_1_3_after_2s": parts,
             "upper_segments": agent.training["upper"]["segments"],
             "act_us_contexts": round(contexts_us, 1),
             "act_us_psl": round(single_us, 1),
@@ -101,6 +128,9 @@ def main() -> None:
         json.dumps(
             {
                 "mean_recognition": round(float(np.mean([r["recognition"] for r in rows])), 4),
+                "mean_tasks_1_3_after_2s": round(
+                    float(np.mean([v for r in rows for v in r["tasks_1_3_after_2s"].values()])), 4
+                ),
                 "max_train_all_four_s": max(r["train_all_four_s"] for r in rows),
                 "mean_act_us_contexts": round(
                     float(np.mean([r["act_us_contexts"] for r in rows])), 1

@@ -63,6 +63,20 @@ def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     for task in ("| Task 1 |", "| Task 2 |", "| Task 3 |", "| Task 4 |"):
         assert task in report
     assert "](comparison.png)" in report and "](trajectory-delivery.png)" in report
+    assert "](trajectory-delivery-contexts.png)" in report
+    assert (out / "trajectory-delivery-contexts.png").stat().st_size > 0
+
+
+def test_the_recognition_section_scores_the_two_layer_agent_of_set_0(quick_run):
+    from psl_gym.agents.contexts import ContextAgent
+
+    _, out = quick_run
+    agent = ContextAgent.load(out / "delivery-contexts.agent.json.gz")
+    assert len(agent.contexts) == 3 and agent.upper is not None
+    section = (out / "report.md").read_text().split("## Recognition")[1].split("\n## ")[0]
+    assert "| Task 4 (2) | all |" in section
+    for task in ("Task 1 (2, after 2 s)", "Task 2 (2, after 2 s)", "Task 3 (2, after 2 s)"):
+        assert f"| {task} |" in section
 
 
 def test_table1_is_the_benchmarks_set_0_and_the_saved_agent_is_its_agent(quick_run):
@@ -81,7 +95,9 @@ def test_every_agent_and_task_is_pooled_over_the_sets_on_test_layouts(quick_run)
     summary = json.loads((out / "benchmark.json").read_text())
     assert summary["protocol"]["layouts"] == "test"
     agents = {(row["env_id"], row["agent"]) for row in summary["results"]}
-    assert agents == {(t, a) for t in TASKS for a in ("psl", "psl-repeat", "psl-stop", "teacher")}
+    two_layer = {(TASKS[3], "psl-contexts"), (TASKS[3], "psl-contexts-repeat")}
+    paper = {(t, a) for t in TASKS for a in ("psl", "psl-repeat", "psl-stop", "teacher")}
+    assert agents == paper | two_layer
     for row in summary["results"]:
         assert row["sets"] == QUICK_SCALE.demonstration_sets
         assert row["rollouts"] == QUICK_SCALE.demonstration_sets * QUICK_SCALE.rollouts

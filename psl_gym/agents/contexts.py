@@ -67,6 +67,7 @@ DEFAULT_MARGIN = 0.3  # familiarity a context needs above the active one to take
 DEFAULT_EVIDENCE = "observations"
 DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
+DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
 DEFAULT_SWITCH_COST = 10.0  # mispredicted events a switch costs in segmenting a demonstration
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
@@ -106,7 +107,7 @@ class ContextMemory:
     inner: EnvMemory = EnvMemory()
     upper: tuple = ()
     since: float = 0.0  # how far the robot drove in the active context (``travel``)
-    lead: float = 0.0  # the expected next context's best recent lead in scores (CUSUM)
+    lead: tuple[float, ...] = ()  # each context's best recent lead over the active one (CUSUM)
     next_context: int = -1
     expected: float = 0.0
     started: bool = False
@@ -132,6 +133,7 @@ class ContextAgent:
         fraction: float = DEFAULT_FRACTION,
         depth_cap: float | None = DEFAULT_DEPTH_CAP,
         threshold: float = DEFAULT_THRESHOLD,
+        surprise: float = DEFAULT_SURPRISE,
         training: dict[str, Any] | None = None,
     ) -> None:
         if not contexts:
@@ -147,8 +149,10 @@ class ContextAgent:
             )
         if depth_cap is not None and not 1 <= depth_cap <= 1000:
             raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
-        if not 0 < threshold < math.inf:
-            raise ValueError(f"threshold must be positive and finite, got {threshold}")
+        if not 0 < threshold < math.inf or not 1 <= surprise < math.inf:
+            raise ValueError(
+                f"need 0 < threshold, 1 <= surprise, both finite; got {threshold}, {surprise}"
+            )
         self.contexts = list(contexts)
         self.agents = list(contexts.values())
         if not 0 <= start < len(self.agents):
@@ -162,7 +166,7 @@ class ContextAgent:
         self.action_space = action_space
         self.tau, self.margin, self.evidence, self.fraction = tau, margin, evidence, fraction
         self.depth_cap = depth_cap
-        self.threshold = threshold
+        self.threshold, self.surprise = threshold, surprise
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
@@ -293,7 +297,7 @@ class ContextAgent:
             active=active,
             upper=upper[-64:],
             since=0.0,
-            lead=0.0,
+            lead=(0.0,) * len(self.agents),
             next_context=next_context,
             expected=expected,
             started=True,
@@ -311,12 +315,11 @@ class ContextAgent:
         if len(self.agents) == 1:
             return memory
         old = np.asarray(memory.familiarity)
-        active, lead = memory.active, memory.lead
+        active, lead = memory.active, np.asarray(memory.lead)
         if memory.events and is_action_event(memory.events[-1]):
             scores = self._scores(memory.events, observation)
             old = decayed(old, scores, self.tau)
-            if memory.next_context >= 0:
-                lead = max(0.0, lead + scores[memory.next_context] - scores[active])
+            lead = np.maximum(0.0, lead + scores - scores[active])
         familiarity = tuple(float(value) for value in old)
         since = memory.since + (travel(memory.events[-1]) if memory.events else 0.0)
         if self.upper is None:  # any context may take over
@@ -324,12 +327,17 @@ class ContextAgent:
             switch = familiarity[best] > familiarity[active] + self.margin
         elif memory.next_context >= 0:  # only the one the upper layer expects next
             best = memory.next_context
-            switch = lead > self.threshold or (
+            switch = lead[best] > self.threshold or (
                 bool(memory.expected) and since >= self.fraction * memory.expected
             )
         else:  # past what the composite demonstrations showed: the active context stays
             best, switch = active, False
-        updated = replace(memory, familiarity=familiarity, since=since, lead=float(lead))
+        if self.upper is not None and not switch:  # the upper layer is wrong here: surprise
+            other = int(np.argmax(lead))
+            best, switch = other, bool(lead[other] > self.surprise * self.threshold)
+        updated = replace(
+            memory, familiarity=familiarity, since=since, lead=tuple(float(v) for v in lead)
+        )
         if not switch:
             return updated
         switched = self._begin(updated, best, since)
@@ -433,6 +441,7 @@ class ContextAgent:
                     "fraction": self.fraction,
                     "depth_cap": self.depth_cap,
                     "threshold": self.threshold,
+                    "surprise": self.surprise,
                 },
                 "training": self.training,
             },
@@ -487,6 +496,7 @@ class ContextAgent:
                 fraction=float(switching["fraction"]),
                 depth_cap=_optional_float(switching.get("depth_cap")),
                 threshold=float(switching.get("threshold", DEFAULT_THRESHOLD)),
+                surprise=float(switching.get("surprise", DEFAULT_SURPRISE)),
                 training=document["training"],
             )
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:

@@ -73,12 +73,42 @@ class HelpWatcher:
         return False
 
 
+class ContextRecorder:
+    """The policy as it is, recording per stage the context a two-layer agent acted in
+    (``state[0].active``, by name); for any other policy it records nothing."""
+
+    def __init__(self, agent: Any) -> None:
+        self.agent = agent
+        self.names: list[str] = []
+        self._contexts = getattr(agent, "contexts", None)
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, **kwargs: Any
+    ) -> tuple[Any, Any]:
+        action, state = self.agent.predict(
+            observation, state=state, episode_start=episode_start, **kwargs
+        )
+        if self._contexts is not None and state:
+            self.names.append(self._contexts[state[0].active])
+        return action, state
+
+    def take(self) -> list[str] | None:
+        """The stages' contexts since the last call (None: not a context agent)."""
+        names, self.names = self.names, []
+        return names if self._contexts is not None else None
+
+    def __getattr__(self, name: str) -> Any:  # reset, no_match_count, ... of the agent
+        return getattr(self.agent, name)
+
+
 def _moved(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
     turn = abs(angle_difference(b[2], a[2]))
     return math.hypot(b[0] - a[0], b[1] - a[1]) > STUCK_MOVE_MM or turn > STUCK_TURN_RAD
 
 
-def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool) -> dict:
+def _episode_summary(
+    recorder: Any, seed: int, no_match: int | None, stuck: bool, contexts: list[str] | None = None
+) -> dict:
     infos = recorder.infos
     phases = [str(info.get("phase")) for info in infos]
     collisions = [bool(info.get("collision", False)) for info in infos]
@@ -95,6 +125,7 @@ def _episode_summary(recorder: Any, seed: int, no_match: int | None, stuck: bool
         "no_match": no_match,
         "stuck": stuck,
         "poses": [[float(v) for v in info["pose"]] for info in infos if "pose" in info],
+        "contexts": contexts,  # a two-layer agent's active context per step, else None
     }
 
 
@@ -115,7 +146,8 @@ def evaluate_policy_on_env(
     factory ``policy(env)``, an object with SB3's ``predict``). The result
     holds ``env_id``, ``episodes``, ``success_rate``, ``stuck_episodes``, ``no_match_events``,
     ``collisions``, ``mean_steps``, ``phases_reached`` (phase -> episodes that reached it) and
-    ``per_episode`` (each with its ``poses``, for trajectory plots). ``any_env``: run an agent
+    ``per_episode`` (each with its ``poses``, for trajectory plots, and for a two-layer agent
+    ``contexts``: the active context of every step; else None). ``any_env``: run an agent
     on an env it was not trained on (``loading.check_agent_env``).
     """
     from tqdm import tqdm
@@ -130,6 +162,7 @@ def evaluate_policy_on_env(
         )
     env, agent = make_env_and_policy(env_id, policy, env_kwargs or {}, any_env=any_env)
     label = policy if isinstance(policy, str) else type(agent).__name__
+    watched = ContextRecorder(agent)
     results = []
     try:
         for index in tqdm(range(episodes), desc=env_id, unit="episode", disable=not progress):
@@ -138,13 +171,15 @@ def evaluate_policy_on_env(
             helps = HelpWatcher(agent)
             recorder = run_episode(
                 env,
-                agent,
+                watched,
                 seed=seed + index,
                 deterministic=True,
                 stop=lambda info, h=helps, d=detector: h.update(info) or d.update(info),
             )
             no_match = None if before is None else agent.no_match_count - before
-            result = _episode_summary(recorder, seed + index, no_match, detector.stuck)
+            result = _episode_summary(
+                recorder, seed + index, no_match, detector.stuck, watched.take()
+            )
             result["help_phases"] = helps.phases
             results.append(result)
     finally:
@@ -182,9 +217,11 @@ def evaluate_policy_on_env(
 
 
 def plot_trajectories(
-    panels: Sequence[tuple[str, Any, Any]], path: str | os.PathLike, *, title: str | None = None
+    panels: Sequence[tuple], path: str | os.PathLike, *, title: str | None = None
 ) -> Path:
-    """Save a PNG with one panel per ``(label, poses (T, 3) mm, layout or None)``, side by side.
+    """Save a PNG with one panel per ``(label, poses (T, 3) mm, layout or None)``, side by side;
+    a fourth item, a context name per step (``T - 1`` of them), colours the path by context,
+    the same colour for a context in every panel, with a legend naming them.
 
     A ``layout`` (e.g. ``env.unwrapped.layout``) is drawn from its ``walls`` (boxes with
     ``x_min, y_min, x_max, y_max``, mm) and ``cylinders`` (centres, mm) where it has them.
@@ -198,15 +235,21 @@ def plot_trajectories(
 
     figure = Figure(figsize=(4.5 * len(panels), 4.5), layout="constrained")
     axes = figure.subplots(1, len(panels), squeeze=False)[0]
-    for ax, (label, poses, layout) in zip(axes, panels, strict=True):
+    named = [name for panel in panels if len(panel) > 3 and panel[3] for name in panel[3]]
+    colours = {name: f"C{index % 10}" for index, name in enumerate(dict.fromkeys(named))}
+    for ax, (label, poses, layout, *rest) in zip(axes, panels, strict=True):
+        contexts = rest[0] if rest else None
         for wall in getattr(layout, "walls", ()):
             width, height = wall.x_max - wall.x_min, wall.y_max - wall.y_min
             ax.add_patch(Rectangle((wall.x_min, wall.y_min), width, height, color="0.6"))
         for centre in getattr(layout, "cylinders", ()):
             ax.add_patch(Circle(centre, CYLINDER_RADIUS_MM, color="tab:brown", alpha=0.6))
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-        if len(poses):
+        if len(poses) and contexts:
+            _plot_by_context(ax, poses, list(contexts)[: len(poses) - 1], colours)
+        elif len(poses):
             ax.plot(poses[:, 0], poses[:, 1], color="tab:blue", linewidth=1.2)
+        if len(poses):
             ax.plot(*poses[0, :2], "o", color="tab:green", label="start")
             ax.plot(*poses[-1, :2], "s", color="tab:red", label="end")
         ax.set_title(label)
@@ -214,13 +257,34 @@ def plot_trajectories(
         ax.set_ylabel("y (mm)")
         ax.set_aspect("equal", adjustable="datalim")
         ax.autoscale_view()
-    axes[0].legend(loc="best", fontsize="small")
+        if contexts or ax is axes[0]:
+            ax.legend(loc="best", fontsize="small")
     if title:
         figure.suptitle(title)
     path = Path(path)
     with atomic_output(path) as stream:  # only a regular file, replaced once complete
         figure.savefig(stream, format="png", dpi=110)
     return path
+
+
+def _plot_by_context(ax: Any, poses: np.ndarray, contexts: list[str], colours: dict) -> None:
+    """The path from pose k to pose k + 1 in the colour of step k's context, one legend entry
+    per context."""
+    shown: set[str] = set()
+    start = 0
+    for end in range(1, len(contexts) + 1):
+        if end < len(contexts) and contexts[end] == contexts[start]:
+            continue
+        name = contexts[start]
+        ax.plot(
+            poses[start : end + 1, 0],
+            poses[start : end + 1, 1],
+            color=colours[name],
+            linewidth=1.6,
+            label=None if name in shown else name,
+        )
+        shown.add(name)
+        start = end
 
 
 def plot_demonstration_and_repetition(
@@ -235,7 +299,9 @@ def plot_demonstration_and_repetition(
     any_env: bool = False,
 ) -> Path:
     """Plot a demonstration (episode ``episode`` of the dataset) beside a repetition by ``policy``
-    on ``env_id`` with ``seed`` (an unseen layout); returns the PNG's path.
+    on ``env_id`` with ``seed`` (an unseen layout); returns the PNG's path. For a two-layer agent
+    both paths are coloured by context: the repetition's by the context that acted, the
+    demonstration's by the context the agent recognizes in it.
 
     The env is the one named here (the command line's ENV_ID), never the one the dataset names:
     making an env from a file's id would import whatever module it names. A dataset recorded on
@@ -257,16 +323,31 @@ def plot_demonstration_and_repetition(
         demo_seed = next(iter(dataset.storage.get_episode_metadata([episode]))).get("seed")
         env.reset(seed=demo_seed)
         demo_layout = getattr(env.unwrapped, "layout", None)
-        repetition = run_episode(env, policy, seed=seed, deterministic=True)
+        watched = ContextRecorder(policy)
+        repetition = run_episode(env, watched, seed=seed, deterministic=True)
         repetition_layout = getattr(env.unwrapped, "layout", None)
     finally:
         env.close()
-    summary = _episode_summary(repetition, seed, None, False)
+    summary = _episode_summary(repetition, seed, None, False, watched.take())
     outcome = "success" if summary["success"] else f"failed in {summary['final_phase']}"
+    demo_label, demo_contexts = f"demonstration (seed {demo_seed})", None
+    if summary["contexts"] is not None:  # a two-layer agent: the demonstration as it sees it
+        from psl_gym.agents.psl_agent import demonstration_events
+        from psl_gym.data.datasets import load_demonstrations
+
+        events = demonstration_events(load_demonstrations([dataset_id]), policy.encoder)
+        labels = policy.recognize(events[episode])
+        demo_label += ", as recognized"
+        demo_contexts = [policy.contexts[label] for label in labels[1:]]
     return plot_trajectories(
         [
-            (f"demonstration (seed {demo_seed})", demo.infos["pose"], demo_layout),
-            (f"repetition (seed {seed}): {outcome}", summary["poses"], repetition_layout),
+            (demo_label, demo.infos["pose"], demo_layout, demo_contexts),
+            (
+                f"repetition (seed {seed}): {outcome}",
+                summary["poses"],
+                repetition_layout,
+                summary["contexts"],
+            ),
         ],
         path,
         title=env_id,

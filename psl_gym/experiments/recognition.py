@@ -10,6 +10,7 @@ place that says which sub-task each phase of each task belongs to.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from functools import cache
@@ -19,6 +20,7 @@ from psl_gym.agents.contexts import ContextAgent
 from psl_gym.agents.encoding import Event, EventEncoder
 from psl_gym.agents.psl_agent import DEFAULT_FALLBACK, demonstration_events
 from psl_gym.data.datasets import Demonstrations, load_demonstrations
+from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.envs.registration import make_env
 from psl_gym.errors import InputError
 from psl_gym.experiments.protocol import CORRIDOR, DELIVERY, LOAD, UNLOAD
@@ -213,11 +215,17 @@ def stage_sub_tasks(env_id: str, infos: Any) -> list[str | None]:
     return labels
 
 
-def recognize_demonstrations(agent: ContextAgent, demos: Demonstrations) -> dict[str, Any]:
+def recognize_demonstrations(
+    agent: ContextAgent, demos: Demonstrations, *, after_s: float = 0.0
+) -> dict[str, Any]:
     """Every stage of every episode labelled with the recognized context, and where the
     episodes carry phases, scored against them: ``{"accuracy", "stages", "per_context",
     "episodes"}`` (``per_context``: per sub-task by the phases, its stages and the share
-    recognized as it)."""
+    recognized as it). The first ``after_s`` seconds of each episode are labelled but not
+    scored (recognition needs a few stages of evidence)."""
+    if not 0 <= after_s < math.inf:
+        raise ValueError(f"after_s must be a finite number of seconds >= 0, got {after_s}")
+    skip = round(after_s / STAGE_DURATION_S)
     sequences = demonstration_events(demos, agent.encoder)
     env_ids = demos.episode_env_ids or [demos.env_ids[0] if demos.env_ids else ""] * len(sequences)
     context_tasks = [
@@ -231,7 +239,7 @@ def recognize_demonstrations(agent: ContextAgent, demos: Demonstrations) -> dict
         labels = agent.recognize(sequence)
         truth = stage_sub_tasks(env_id, episode.infos)[: len(labels)]
         names = [agent.contexts[label] for label in labels]
-        for label, task in zip(labels, truth, strict=False):
+        for label, task in zip(labels[skip:], truth[skip:], strict=False):
             if task is None:
                 continue
             hit = context_tasks[label] == task

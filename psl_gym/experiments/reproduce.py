@@ -18,7 +18,10 @@ Table 1, Fig. 3, success over demonstration sets and against demonstrations.
    (``comparison.csv``, ``comparison.png``);
 5. PSL's success against the number of demonstrations for Tasks 1-3, with intervals
    (``demonstrations.png``);
-6. a demonstration beside a repetition for every task (``trajectory-*.png``).
+6. the two-layer agent (one library per sub-task, an upper PSL over them) on set 0: which
+   sub-task it recognizes in held-out teacher demonstrations (``delivery-contexts.agent.json.gz``);
+7. a demonstration beside a repetition for every task (``trajectory-*.png``), and Task 4 by
+   the two-layer agent coloured by context (``trajectory-delivery-contexts.png``).
 
 Every figure comes from test layouts, which nothing was tuned on; the work runs on every core.
 ``--quick`` is a much smaller run for tests and a first look. PPO, which learns from the
@@ -63,6 +66,10 @@ from psl_gym.fileio import atomic_output, write_text_atomic
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
 BC_GRADIENT_STEPS = 1000  # reproduce's budget for BC (its default, 4000, is psl-gym benchmark's)
+# The two-layer agent, beside the paper's PSL on Task 4 (on Tasks 1-3 it is PSL: one context).
+TWO_LAYER_AGENTS = ("psl-contexts", "psl-contexts-repeat")
+RECOGNITION_DEMONSTRATIONS = 10  # held-out teacher demonstrations per task (--quick: rollouts)
+RECOGNITION_AFTER_S = 2.0  # Tasks 1-3: the first seconds are not scored (evidence gathers)
 
 
 @dataclass(frozen=True)
@@ -105,6 +112,7 @@ class Run:
     results: list[Any] = field(default_factory=list)  # the benchmark section's JobResults
     summary: dict[str, Any] = field(default_factory=dict)
     agents: dict[str, Any] = field(default_factory=dict)  # PSL on set 0, per task
+    context_agent: Any = None  # the two-layer agent on set 0 (the recognition section)
     timings: dict[str, float] = field(default_factory=dict)  # experiment -> seconds
     sections: dict[str, str] = field(default_factory=dict)  # report section -> markdown
 
@@ -191,15 +199,18 @@ def benchmark_section(run: Run, progress: bool) -> str:
     from psl_gym.experiments.benchmark import plan, run_jobs, summary_of
     from psl_gym.experiments.benchmark_files import plot
 
-    jobs = plan(
-        TASKS,
-        agents_compared(run),
-        sets=run.scale.demonstration_sets,
-        rollouts=run.scale.rollouts,
-        seed=run.seed,
-        scale=run.scale,
-        options={"psl": run.options.psl(), "bc": {"gradient_steps": BC_GRADIENT_STEPS}},
-    )
+    def jobs_of(tasks: Sequence[str], agents: Sequence[str]) -> list[Any]:
+        return plan(
+            tasks,
+            agents,
+            sets=run.scale.demonstration_sets,
+            rollouts=run.scale.rollouts,
+            seed=run.seed,
+            scale=run.scale,
+            options={"psl": run.options.psl(), "bc": {"gradient_steps": BC_GRADIENT_STEPS}},
+        )
+
+    jobs = jobs_of(TASKS, agents_compared(run)) + jobs_of([DELIVERY], TWO_LAYER_AGENTS)
     run.results, interrupt = run_jobs(jobs, workers=run.workers, on_result=_progress(len(jobs)))
     if interrupt is not None:
         raise interrupt
@@ -418,8 +429,45 @@ def train_set0_agents(run: Run) -> str:
     return ", ".join(lines) + "."
 
 
+def recognition(run: Run) -> str:
+    """The two-layer agent trained on set 0's datasets (Tasks 1-3 its contexts, Task 4's
+    demonstration its upper layer), recognizing held-out teacher demonstrations recorded on
+    set 0's test layouts: the share of stages per sub-task (by the simulator's phases)."""
+    from psl_gym.experiments.benchmark import demonstrations
+    from psl_gym.experiments.recognition import recognize_demonstrations, train_contexts
+
+    parts = [run.datasets[task] for task in (LOAD, CORRIDOR, UNLOAD)]
+    agent = train_contexts(
+        parts,
+        [run.datasets[DELIVERY]],
+        run.out_dir / "delivery-contexts.agent.json.gz",
+        encoder=run.options.encoder(),
+        fallback=run.options.fallback,
+    )
+    run.context_agent = agent
+    count = min(RECOGNITION_DEMONSTRATIONS, run.scale.rollouts)
+    lines = [
+        "| Demonstrations | Sub-task (phases) | Stages | Recognized as it |",
+        "|---|---|---|---|",
+    ]
+    for task in TASKS:
+        held = demonstrations([(task, tuple(run.layouts(task, count)))])
+        after_s = 0.0 if task == DELIVERY else RECOGNITION_AFTER_S
+        report = recognize_demonstrations(agent, held, after_s=after_s)
+        scored = f"{TASK_LABELS[task]} ({count}" + (f", after {after_s:g} s)" if after_s else ")")
+        for sub_task, row in report["per_context"].items():
+            lines.append(
+                f"| {scored} | {TASK_LABELS[sub_task]} | {row['stages']} | "
+                f"{percent(row['accuracy'])} |"
+            )
+        if task == DELIVERY:
+            lines.append(f"| {scored} | all | {report['stages']} | {percent(report['accuracy'])} |")
+    return "\n".join(lines)
+
+
 def trajectories(run: Run) -> str:
-    """A demonstration beside a repetition on a test layout, per task: markdown images."""
+    """A demonstration beside a repetition on a test layout, per task, and Task 4 by the
+    two-layer agent coloured by context: markdown images."""
     from psl_gym.experiments.evaluation import plot_demonstration_and_repetition
 
     lines = []
@@ -433,6 +481,16 @@ def trajectories(run: Run) -> str:
             seed=run.layouts(env_id, 1)[0],
         )
         lines.append(f"![{TASK_LABELS[env_id]}: demonstration and repetition]({name})")
+    if run.context_agent is not None and DELIVERY in run.datasets:
+        name = "trajectory-delivery-contexts.png"
+        plot_demonstration_and_repetition(
+            run.datasets[DELIVERY],
+            run.context_agent,
+            run.out_dir / name,
+            env_id=DELIVERY,
+            seed=run.layouts(DELIVERY, 1)[0],
+        )
+        lines.append(f"![{TASK_LABELS[DELIVERY]}: the two-layer agent, by context]({name})")
     return "\n\n".join(lines)
 
 
@@ -479,6 +537,7 @@ def reproduce(
         ("fig3", "Fig. 3: PSL, S-Learning and 1MM", lambda: fig3(run)),
         ("curve", "Success against demonstrations", lambda: demonstration_curve(run, progress)),
         ("agents", "The agents of set 0", lambda: train_set0_agents(run)),
+        ("recognition", "Recognition", lambda: recognition(run)),
         ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
     ]
     started = time.perf_counter()
@@ -507,11 +566,18 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         f"per set and played on {scale.rollouts} test layouts of the set. Clean success: success "
         "with no stage in wall contact. Stuck: the paper's 'needed help' (10 s without moving). "
         "`psl` is PSL with the `nearest` fallback; `psl-repeat` and `psl-stop` the paper's "
-        "robot (it kept going or waited for help). All rows: `benchmark.json`.",
+        "robot (it kept going or waited for help); `psl-contexts` the two-layer agent (Task 4 only; "
+        "on Tasks 1-3 it is `psl`), `psl-contexts-repeat` the same with the `repeat` fallback. "
+        "All rows: `benchmark.json`.",
         "fig3": "![Fig. 3](comparison.png)\n\nPer-event curves: `comparison.csv`.",
         "curve": "![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
         f"trained on the first N demonstrations of {scale.curve_sets} independent sets, "
         f"{scale.curve_rollouts} test layouts per set.",
+        "recognition": "The two-layer agent of set 0 (`delivery-contexts.agent.json.gz`: "
+        "Tasks 1-3's datasets its contexts, Task 4's its upper layer, unlabelled) labels every "
+        "stage of teacher demonstrations recorded on set 0's test layouts, online as it acts; "
+        "a stage counts where the label is the sub-task the simulator's phase belongs to. "
+        "Tasks 1-3 from their first 2 s on.",
         "table1": "In brackets: the paper's Table 1. PSL trained on demonstration set 0, "
         f"played on its {scale.rollouts} test layouts (the benchmark's set 0). Rows: "
         "`table1.csv`.",
