@@ -566,8 +566,9 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         f"per set and played on {scale.rollouts} test layouts of the set. Clean success: success "
         "with no stage in wall contact. Stuck: the paper's 'needed help' (10 s without moving). "
         "`psl` is PSL with the `nearest` fallback; `psl-repeat` and `psl-stop` the paper's "
-        "robot (it kept going or waited for help); `psl-contexts` the two-layer agent (Task 4 only; "
-        "on Tasks 1-3 it is `psl`), `psl-contexts-repeat` the same with the `repeat` fallback. "
+        "robot (it kept going or waited for help); `psl-contexts` the two-layer agent (Task 4 "
+        "only; on Tasks 1-3 it is `psl`), `psl-contexts-repeat` the same with the `repeat` "
+        "fallback. "
         "All rows: `benchmark.json`.",
         "fig3": "![Fig. 3](comparison.png)\n\nPer-event curves: `comparison.csv`.",
         "curve": "![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
