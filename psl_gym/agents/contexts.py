@@ -70,6 +70,7 @@ DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context need
 DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
 DEFAULT_SWITCH_COST = 10.0  # mispredicted events a switch costs in segmenting a demonstration
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
+STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
 # The upper layer's first event of every stream: without it the first segment has no history,
 # and a context that also comes later in the task could not tell its first length from its last.
@@ -80,6 +81,20 @@ def travel(action: Event) -> float:
     """How far an action drives the robot in one stage (native speed units; turning on the spot
     and standing still: 0): the agent's own measure of a segment's length, from its commands."""
     return abs(action[0] + action[1]) / 2 if is_action_event(action) else 0.0
+
+
+def stands(action: Event) -> bool:
+    """Whether an action holds the robot still (both wheels 0)."""
+    return is_action_event(action) and action[0] == 0 and action[1] == 0
+
+
+def longest_stand(sequence: Sequence[Event]) -> int:
+    """The most stages in a row a demonstration held the robot still."""
+    longest = run = 0
+    for action in sequence[1::2]:
+        run = run + 1 if stands(action) else 0
+        longest = max(longest, run)
+    return longest
 
 
 def duration_bin(length: float) -> int:
@@ -108,6 +123,7 @@ class ContextMemory:
     upper: tuple = ()
     since: float = 0.0  # how far the robot drove in the active context (``travel``)
     lead: tuple[float, ...] = ()  # each context's best recent lead over the active one (CUSUM)
+    standing: int = 0  # stages the robot has stood still (both wheels 0) in a row
     next_context: int = -1
     expected: float = 0.0
     started: bool = False
@@ -170,6 +186,8 @@ class ContextAgent:
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
+        # stages each context stood still at most in its demonstrations (None: not known)
+        self._stands = [agent.training.get("longest_stand") for agent in self.agents]
 
     @property
     def no_match_count(self) -> int:
@@ -197,6 +215,7 @@ class ContextAgent:
             agent = PSLAgent(fallback=fallback, encoder=options.get("encoder"))
             agent.fit(sequences, target_accuracy=target_accuracy, max_passes=max_passes)
             agent.training["episodes"] = len(sequences)
+            agent.training["longest_stand"] = max(map(longest_stand, sequences), default=0)
             agents[name] = agent
         made = cls(agents, **options)
         if composites:
@@ -297,6 +316,7 @@ class ContextAgent:
             active=active,
             upper=upper[-64:],
             since=0.0,
+            standing=0,
             lead=(0.0,) * len(self.agents),
             next_context=next_context,
             expected=expected,
@@ -322,13 +342,17 @@ class ContextAgent:
             lead = np.maximum(0.0, lead + scores - scores[active])
         familiarity = tuple(float(value) for value in old)
         since = memory.since + (travel(memory.events[-1]) if memory.events else 0.0)
+        standing = memory.standing + 1 if memory.events and stands(memory.events[-1]) else 0
+        stand = self._stands[active]
         if self.upper is None:  # any context may take over
             best = max(range(len(self.agents)), key=lambda c: familiarity[c])
             switch = familiarity[best] > familiarity[active] + self.margin
         elif memory.next_context >= 0:  # only the one the upper layer expects next
             best = memory.next_context
-            switch = lead[best] > self.threshold or (
-                bool(memory.expected) and since >= self.fraction * memory.expected
+            switch = (
+                lead[best] > self.threshold
+                or (bool(memory.expected) and since >= self.fraction * memory.expected)
+                or (stand is not None and standing > STAND_MARGIN * stand)  # past its demos
             )
         else:  # past what the composite demonstrations showed: the active context stays
             best, switch = active, False
@@ -336,7 +360,11 @@ class ContextAgent:
             other = int(np.argmax(lead))
             best, switch = other, bool(lead[other] > self.surprise * self.threshold)
         updated = replace(
-            memory, familiarity=familiarity, since=since, lead=tuple(float(v) for v in lead)
+            memory,
+            familiarity=familiarity,
+            since=since,
+            lead=tuple(float(v) for v in lead),
+            standing=standing,
         )
         if not switch:
             return updated
