@@ -2,17 +2,28 @@
 
 import gzip
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from psl_gym.agents.contexts import ContextAgent, ContextMemory, duration_bin, travel
+from psl_gym.agents.contexts import (
+    UPPER_START,
+    ContextAgent,
+    ContextMemory,
+    bin_stages,
+    duration_bin,
+    travel,
+)
+from psl_gym.agents.familiarity import forward_score
 from psl_gym.agents.loading import load_agent
 from psl_gym.agents.psl_agent import PSLAgent, demonstration_events
 from psl_gym.data.episodes import run_episode
 from psl_gym.envs.registration import make_env
 from psl_gym.errors import FileFormatError
 from psl_gym.experiments import benchmark, protocol
+from psl_gym.experiments.evaluation import evaluate_policy_on_env, plot_trajectories
+from psl_gym.learners import PSL
 
 FAR, NEAR = (0,) * 8, (0, 0, 1, 1, 0, 0, 0, 0)
 GO, STOP = (10, 10), (0, 0)
@@ -132,3 +143,84 @@ def test_bad_options_are_refused():
         toy_agent(evidence="hunch")
     with pytest.raises(ValueError, match="tau"):
         toy_agent(tau=0)
+    with pytest.raises(ValueError, match="depth_cap"):
+        toy_agent(depth_cap=0.5)
+    with pytest.raises(ValueError, match="threshold"):
+        toy_agent(threshold=0)
+    with pytest.raises(ValueError, match="surprise"):
+        toy_agent(surprise=0.5)
+    with pytest.raises(ValueError, match="cannot name a context"):
+        ContextAgent.fit({UPPER_START: [drive(3)]})
+
+
+def test_psl_match_says_how_long_a_body_the_prediction_came_from():
+    psl = PSL()
+    psl.train_until(["ABCABD"], target_accuracy=1.0)
+    assert psl.match("AB") == (psl.predict("AB"), psl.match("AB")[1])
+    assert psl.match("CAB")[1] > psl.match("B")[1] >= 1
+    assert psl.match("") == (None, 0) and psl.match("Z") == (None, 0)
+
+
+def test_a_long_match_scores_more_than_a_short_one():
+    psl = PSL()
+    psl.train_until([drive(10), wait(10)], target_accuracy=1.0)
+    history = drive(6)[:-1]  # ends with the action GO
+    _, depth = psl.match(history)
+    assert forward_score(psl, history, FAR) == 1.0  # 0/1 without depth_cap
+    assert forward_score(psl, history, FAR, depth_cap=8) == min(depth, 8) / 8
+    assert forward_score(psl, history, NEAR, depth_cap=8) == 0.0
+    assert forward_score(psl, history, FAR, "events", depth_cap=1) == 1.0
+
+
+def test_the_upper_layer_tells_a_first_segment_from_a_later_one_of_the_same_context():
+    # "drive" twice, 15 stages first and 25 at the end: without the start marker the upper
+    # layer could not say which length the first one has
+    composite = drive(15) + wait(30)[1:] + drive(25)[1:]
+    agent = ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [composite])
+    assert agent.training["upper"]["segments"] == [["drive", "wait", "drive"]]
+    memory = agent.step(ContextMemory(), FAR)
+    assert memory.upper == (UPPER_START, "drive")
+    assert memory.expected == pytest.approx(bin_stages(duration_bin(15 * travel(GO))))
+    assert memory.next_context == 1
+
+
+def test_a_context_that_stands_longer_than_its_demonstrations_did_hands_over():
+    standing = [FAR] + [STOP, FAR] * 3 + [GO, FAR] * 3  # it stood 3 stages at most
+    composite = standing + drive(40)[1:] + wait(30)[1:]
+    agent = ContextAgent.fit({"go": [standing], "wait": [wait(10)]}, [composite])
+    assert agent.agents[0].training["longest_stand"] == 3
+    assert agent.training["upper"]["segments"][0][:2] == ["go", "wait"]
+    memory = agent.step(ContextMemory(), FAR)
+    labels = []
+    for _ in range(8):  # the robot stands before open space: "go" explains it as well
+        memory = replace(memory, events=(*memory.events, FAR, STOP)[-agent._cap :])
+        memory = agent.step(memory, FAR)
+        labels.append(memory.active)
+    assert labels[:4] == [0] * 4 and labels[-1] == 1  # after 1.5 x 3 stages standing
+
+
+def test_a_sub_task_alone_is_recognized_though_the_upper_layer_expects_another():
+    agent = ContextAgent.fit(
+        {"drive": [drive(10)], "wait": [wait(10)], "turn": [[FAR] + [(-5, 5), NEAR] * 10]},
+        [drive(12) + wait(30)[1:]],
+    )
+    alone = [NEAR] + [(-5, 5), NEAR] * 40  # "turn" never came in the composite
+    labels = agent.recognize(alone)
+    assert labels[0] == 0 and labels[-1] == 2
+
+
+def test_evaluation_records_the_active_context_and_the_plot_colours_by_it(tmp_path):
+    demos = benchmark.demonstrations([(protocol.LOAD, (0,)), (protocol.UNLOAD, (0,))])
+    events = demonstration_events(demos)
+    agent = ContextAgent.fit({"load": [events[0]], "unload": [events[1]]})
+    result = evaluate_policy_on_env(protocol.LOAD, agent, 1, seed=500_000, any_env=True)
+    episode = result["per_episode"][0]
+    assert len(episode["contexts"]) == episode["steps"] == len(episode["poses"]) - 1
+    assert set(episode["contexts"]) <= {"load", "unload"}
+    single = evaluate_policy_on_env(protocol.LOAD, agent.agents[0], 1, seed=500_000)
+    assert single["per_episode"][0]["contexts"] is None
+    poses = episode["poses"]
+    half = len(poses) // 2
+    names = ["load"] * half + ["unload"] * (len(poses) - 1 - half)
+    path = plot_trajectories([("a", poses, None, names), ("b", poses, None)], tmp_path / "c.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

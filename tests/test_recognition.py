@@ -3,6 +3,8 @@
 
 import json
 
+import pytest
+
 from psl_gym.agents.contexts import ContextAgent
 from psl_gym.cli import main
 from psl_gym.data.datasets import Demonstrations
@@ -94,3 +96,28 @@ def test_recognize_refuses_what_is_no_context_agent(datasets_path, tmp_path, cap
     assert main(["recognize", "missing-v0", "--agent", str(tmp_path / "psl.json")]) == 2
     argv = ["train", "--algo", "psl-contexts", "--out", str(tmp_path / "x.json")]
     assert main(argv) == 2 and "needs at least one DATASET_ID" in capsys.readouterr().err
+
+
+def test_the_benchmark_has_the_two_layer_agent_without_its_fallback_too():
+    from psl_gym.experiments import benchmark
+
+    demos = benchmark.demonstrations([(protocol.LOAD, (0,)), (protocol.UNLOAD, (0,))])
+    for name, fallback in (("psl-contexts", "nearest"), ("psl-contexts-repeat", "repeat")):
+        agent = benchmark.TRAINED_AGENTS[name](demos, criterion="events")
+        assert isinstance(agent, ContextAgent) and len(agent.contexts) == 2
+        assert {context.fallback for context in agent.agents} == {fallback}
+    assert benchmark.check_agent("psl-contexts-repeat") == "psl-contexts-repeat"
+
+
+def test_recognition_scores_after_the_first_seconds_only():
+    from psl_gym.experiments import benchmark
+    from psl_gym.experiments.recognition import fit_contexts, recognize_demonstrations
+
+    demos = benchmark.demonstrations([(protocol.LOAD, (0,)), (protocol.UNLOAD, (0,))])
+    agent = fit_contexts(demos)
+    every = recognize_demonstrations(agent, demos)
+    later = recognize_demonstrations(agent, demos, after_s=2.0)
+    assert later["stages"] == every["stages"] - 2 * 20  # 2 s: 20 stages of each episode
+    assert later["episodes"] == every["episodes"]  # labelled all the same
+    with pytest.raises(ValueError, match="after_s"):
+        recognize_demonstrations(agent, demos, after_s=-1)

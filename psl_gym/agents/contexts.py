@@ -4,14 +4,20 @@ knows which behaviour follows which, and recognition of the present behaviour.
 Lower layer. Each context is a :class:`PSLAgent` trained on one behaviour's demonstrations
 (in psl-gym, one task's dataset). Its library is both an inverse model (the action after an
 observation: it drives while its context is active) and a forward model (the observation
-after an action). Its *familiarity* is a decaying average (time constant ``tau`` stages) of
-how well it predicted the recent events: per stage, the observation the robot saw after the
-action it took and, with ``evidence="events"`` (the default), that action too.
+after an action). Per stage each context scores how well it predicted the observation the
+robot saw after the action it took (``evidence="events"``: that action too): a right
+prediction from a body of d events scores ``min(d, depth_cap) / depth_cap``, relative to the
+best context of the stage. Driving straight down a corridor is predicted from an event or two
+by every library; only the one that has seen the behaviour predicts it from a long stretch of
+it, so 0/1 scores cannot tell the contexts apart where depth can. Its *familiarity* is a
+decaying average of the scores (time constant ``tau`` stages); its *lead* the largest sum of
+its scores minus the active context's over any recent stretch (a CUSUM).
 
 Upper layer. A PSL over the segments of composite demonstrations (Task 4): the forward models
 split each composite demonstration into contexts, unlabelled (:meth:`ContextAgent.segment`,
-a Viterbi segmentation: fewest mispredicted events plus ``switch_cost`` per switch), and the
-upper stream of each is ``(context, length bin, context, length bin, ...)``. A segment's length
+a Viterbi segmentation: least score lost plus ``switch_cost`` per switch), and the upper
+stream of each is ``(start, context, length bin, context, length bin, ...)``: the start marker
+lets a context that comes first and again later have a length for each. A segment's length
 is how far its commands drove the robot (:func:`travel`: turning on the spot and waiting count
 nothing, so it does not depend on how long the teacher's hands took), in bins 2 % apart.
 From it the upper PSL predicts, for the active context and what came before it, how far it
@@ -20,14 +26,16 @@ round the turn yet?) that the lower libraries, which see only their last few doz
 cannot carry.
 
 Switching (:meth:`ContextAgent.step`, the same rule for acting and for recognition). Where the
-upper layer predicts a next context, only that one may take over: when it is more familiar
-than the active one by ``margin``, or when the active context has gone ``fraction`` of its
-predicted length. Where it predicts nothing (past the end of what the composite
-demonstrations showed), the active context stays. Without an upper layer, any context more
-familiar than the active one by ``margin`` takes over. While the agent drives, the active
-context predicts its own actions perfectly and the others, trained on other wheel speeds,
-rarely do, so in a rollout switching is mostly the upper layer's; in recorded demonstrations
-the teacher's actions let the forward models recognize the behaviour.
+upper layer predicts a next context, that one takes over when its lead passes ``threshold``,
+when the active context has gone ``fraction`` of its predicted length, or when the robot has
+stood still 1.5 times longer than the active context's demonstrations ever did (it has run
+past what it was shown, as a Task 1 library does once its load is on). Any other context takes
+over when its lead passes ``surprise`` times ``threshold`` (the upper layer was wrong: a
+demonstration of one sub-task alone). Without an upper layer, any context more familiar than
+the active one by ``margin`` takes over. While the agent drives, the active context predicts
+its own actions, so in a rollout switching is mostly by observations and the upper layer's
+lengths; in recorded demonstrations the teacher's actions and what the robot saw let the
+forward models recognize the behaviour.
 
 With a single context the agent is that context's :class:`PSLAgent`, stage for stage.
 
@@ -61,14 +69,15 @@ from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
 CONTEXT_FILE_FORMAT = "psl-contexts-agent"
 CONTEXT_FILE_VERSION = 1
-# Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations.
+# Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations, and
+# Tasks 1-3's for ``surprise``.
 DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
 DEFAULT_MARGIN = 0.3  # familiarity a context needs above the active one to take over
 DEFAULT_EVIDENCE = "observations"
 DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
 DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
-DEFAULT_SWITCH_COST = 10.0  # mispredicted events a switch costs in segmenting a demonstration
+DEFAULT_SWITCH_COST = 10.0  # score a switch costs in segmenting a demonstration (events)
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
 STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
@@ -251,7 +260,8 @@ class ContextAgent:
         return streams
 
     def stage_scores(self, sequence: Sequence[Event]) -> np.ndarray:
-        """Per stage k >= 1 and context: how well its forward model explained stage k's events
+        """Per stage k >= 1 and context: how well its forward model explained stage k's events,
+        relative to the stage's best context with ``depth_cap``
         (the observation after the action; with ``evidence="events"``, that action too)."""
         events = list(sequence)
         stages = (len(events) - 1) // 2
@@ -265,7 +275,7 @@ class ContextAgent:
         self, sequence: Sequence[Event], *, switch_cost: float = DEFAULT_SWITCH_COST
     ) -> list[int]:
         """The context of every stage of a demonstration (its first stage included), with the
-        fewest mispredicted events plus ``switch_cost`` per switch (Viterbi, offline)."""
+        least score lost plus ``switch_cost`` per switch (Viterbi, offline)."""
         scores = self.stage_scores(sequence)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
