@@ -1,4 +1,5 @@
-"""Development figures of the context agent (development seeds only, never the test layouts).
+"""Development figures of the context agent (development layouts; ``--layouts test`` only for
+the final figures, on which nothing is chosen).
 
 For each demonstration set: the time to train all four agents (Tasks 1-3: one context each;
 Task 4: Tasks 1-3 as contexts, its demonstration for the upper layer), recognition by the
@@ -63,6 +64,7 @@ def main() -> None:
     parser.add_argument("--sets", type=int, default=3)
     parser.add_argument("--held-out", type=int, default=6, help="Task 4 demos to recognize")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--layouts", choices=("development", "test"), default="development")
     parser.add_argument(
         "--option",
         action="append",
@@ -90,7 +92,7 @@ def main() -> None:
                     protocol.DELIVERY,
                     tuple(
                         protocol.layout_seeds(
-                            protocol.DELIVERY, set_index, args.held_out, kind="development"
+                            protocol.DELIVERY, set_index, args.held_out, kind=args.layouts
                         )
                     ),
                 )
@@ -99,7 +101,7 @@ def main() -> None:
         recognition = recognize_demonstrations(agent, held)
         parts = {}
         for task in (protocol.LOAD, protocol.CORRIDOR, protocol.UNLOAD):
-            seeds = protocol.layout_seeds(task, set_index, args.held_out, kind="development")
+            seeds = protocol.layout_seeds(task, set_index, args.held_out, kind=args.layouts)
             alone = benchmark.demonstrations([(task, tuple(seeds))])
             parts[task.removeprefix("Khepera")] = round(
                 recognize_demonstrations(agent, alone, after_s=2.0)["accuracy"], 3

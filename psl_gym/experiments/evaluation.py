@@ -23,6 +23,8 @@ from psl_gym.envs.world.geometry import angle_difference
 from psl_gym.errors import InputError
 from psl_gym.fileio import atomic_output
 
+# Paths by context: neither the start's green nor the end's red.
+CONTEXT_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:cyan", "tab:olive", "tab:pink")
 STUCK_AFTER_S = 10.0  # longer than any wait of the tasks (loading takes a few seconds)
 STUCK_MOVE_MM = 20.0
 STUCK_TURN_RAD = math.radians(20.0)
@@ -236,7 +238,10 @@ def plot_trajectories(
     figure = Figure(figsize=(4.5 * len(panels), 4.5), layout="constrained")
     axes = figure.subplots(1, len(panels), squeeze=False)[0]
     named = [name for panel in panels if len(panel) > 3 and panel[3] for name in panel[3]]
-    colours = {name: f"C{index % 10}" for index, name in enumerate(dict.fromkeys(named))}
+    colours = {
+        name: CONTEXT_COLOURS[index % len(CONTEXT_COLOURS)]
+        for index, name in enumerate(dict.fromkeys(named))
+    }
     for ax, (label, poses, layout, *rest) in zip(axes, panels, strict=True):
         contexts = rest[0] if rest else None
         for wall in getattr(layout, "walls", ()):
