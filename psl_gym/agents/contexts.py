@@ -72,7 +72,7 @@ CONTEXT_FILE_VERSION = 1
 # Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations, and
 # Tasks 1-3's for ``surprise``.
 DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
-DEFAULT_MARGIN = 0.3  # familiarity a context needs above the active one to take over
+DEFAULT_MARGIN = 0.3  # without an upper layer: familiarity above the active one to take over
 DEFAULT_EVIDENCE = "observations"
 DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
