@@ -4,14 +4,20 @@ knows which behaviour follows which, and recognition of the present behaviour.
 Lower layer. Each context is a :class:`PSLAgent` trained on one behaviour's demonstrations
 (in psl-gym, one task's dataset). Its library is both an inverse model (the action after an
 observation: it drives while its context is active) and a forward model (the observation
-after an action). Its *familiarity* is a decaying average (time constant ``tau`` stages) of
-how well it predicted the recent events: per stage, the observation the robot saw after the
-action it took and, with ``evidence="events"`` (the default), that action too.
+after an action). Per stage each context scores how well it predicted the observation the
+robot saw after the action it took (``evidence="events"``: that action too): a right
+prediction from a body of d events scores ``min(d, depth_cap) / depth_cap``, relative to the
+best context of the stage. Driving straight down a corridor is predicted from an event or two
+by every library; only the one that has seen the behaviour predicts it from a long stretch of
+it, so 0/1 scores cannot tell the contexts apart where depth can. Its *familiarity* is a
+decaying average of the scores (time constant ``tau`` stages); its *lead* the largest sum of
+its scores minus the active context's over any recent stretch (a CUSUM).
 
 Upper layer. A PSL over the segments of composite demonstrations (Task 4): the forward models
 split each composite demonstration into contexts, unlabelled (:meth:`ContextAgent.segment`,
-a Viterbi segmentation: fewest mispredicted events plus ``switch_cost`` per switch), and the
-upper stream of each is ``(context, length bin, context, length bin, ...)``. A segment's length
+a Viterbi segmentation: least score lost plus ``switch_cost`` per switch), and the upper
+stream of each is ``(start, context, length bin, context, length bin, ...)``: the start marker
+lets a context that comes first and again later have a length for each. A segment's length
 is how far its commands drove the robot (:func:`travel`: turning on the spot and waiting count
 nothing, so it does not depend on how long the teacher's hands took), in bins 2 % apart.
 From it the upper PSL predicts, for the active context and what came before it, how far it
@@ -20,14 +26,16 @@ round the turn yet?) that the lower libraries, which see only their last few doz
 cannot carry.
 
 Switching (:meth:`ContextAgent.step`, the same rule for acting and for recognition). Where the
-upper layer predicts a next context, only that one may take over: when it is more familiar
-than the active one by ``margin``, or when the active context has gone ``fraction`` of its
-predicted length. Where it predicts nothing (past the end of what the composite
-demonstrations showed), the active context stays. Without an upper layer, any context more
-familiar than the active one by ``margin`` takes over. While the agent drives, the active
-context predicts its own actions perfectly and the others, trained on other wheel speeds,
-rarely do, so in a rollout switching is mostly the upper layer's; in recorded demonstrations
-the teacher's actions let the forward models recognize the behaviour.
+upper layer predicts a next context, that one takes over when its lead passes ``threshold``,
+when the active context has gone ``fraction`` of its predicted length, or when the robot has
+stood still 1.5 times longer than the active context's demonstrations ever did (it has run
+past what it was shown, as a Task 1 library does once its load is on). Any other context takes
+over when its lead passes ``surprise`` times ``threshold`` (the upper layer was wrong: a
+demonstration of one sub-task alone). Without an upper layer, any context more familiar than
+the active one by ``margin`` takes over. While the agent drives, the active context predicts
+its own actions, so in a rollout switching is mostly by observations and the upper layer's
+lengths; in recorded demonstrations the teacher's actions and what the robot saw let the
+forward models recognize the behaviour.
 
 With a single context the agent is that context's :class:`PSLAgent`, stage for stage.
 
@@ -61,19 +69,41 @@ from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
 CONTEXT_FILE_FORMAT = "psl-contexts-agent"
 CONTEXT_FILE_VERSION = 1
-# Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations.
+# Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations, and
+# Tasks 1-3's for ``surprise``.
 DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
-DEFAULT_MARGIN = 0.3  # familiarity a context needs above the active one to take over
-DEFAULT_EVIDENCE = "events"
-DEFAULT_FRACTION = 1.0  # share of its predicted length after which a context hands over
-DEFAULT_SWITCH_COST = 10.0  # mispredicted events a switch costs in segmenting a demonstration
+DEFAULT_MARGIN = 0.3  # without an upper layer: familiarity above the active one to take over
+DEFAULT_EVIDENCE = "observations"
+DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
+DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
+DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
+DEFAULT_SWITCH_COST = 10.0  # score a switch costs in segmenting a demonstration (events)
+DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
+STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
+# The upper layer's first event of every stream: without it the first segment has no history,
+# and a context that also comes later in the task could not tell its first length from its last.
+UPPER_START = "<start>"
 
 
 def travel(action: Event) -> float:
     """How far an action drives the robot in one stage (native speed units; turning on the spot
     and standing still: 0): the agent's own measure of a segment's length, from its commands."""
     return abs(action[0] + action[1]) / 2 if is_action_event(action) else 0.0
+
+
+def stands(action: Event) -> bool:
+    """Whether an action holds the robot still (both wheels 0)."""
+    return is_action_event(action) and action[0] == 0 and action[1] == 0
+
+
+def longest_stand(sequence: Sequence[Event]) -> int:
+    """The most stages in a row a demonstration held the robot still."""
+    longest = run = 0
+    for action in sequence[1::2]:
+        run = run + 1 if stands(action) else 0
+        longest = max(longest, run)
+    return longest
 
 
 def duration_bin(length: float) -> int:
@@ -101,6 +131,8 @@ class ContextMemory:
     inner: EnvMemory = EnvMemory()
     upper: tuple = ()
     since: float = 0.0  # how far the robot drove in the active context (``travel``)
+    lead: tuple[float, ...] = ()  # each context's best recent lead over the active one (CUSUM)
+    standing: int = 0  # stages the robot has stood still (both wheels 0) in a row
     next_context: int = -1
     expected: float = 0.0
     started: bool = False
@@ -124,16 +156,27 @@ class ContextAgent:
         margin: float = DEFAULT_MARGIN,
         evidence: str = DEFAULT_EVIDENCE,
         fraction: float = DEFAULT_FRACTION,
+        depth_cap: float | None = DEFAULT_DEPTH_CAP,
+        threshold: float = DEFAULT_THRESHOLD,
+        surprise: float = DEFAULT_SURPRISE,
         training: dict[str, Any] | None = None,
     ) -> None:
         if not contexts:
             raise ValueError("a context agent needs at least one context")
+        if UPPER_START in contexts:
+            raise ValueError(f"{UPPER_START!r} cannot name a context (the upper layer's start)")
         if evidence not in EVIDENCE:
             raise ValueError(f"evidence must be one of {EVIDENCE}, got {evidence!r}")
         if not tau >= 1 or not 0 <= margin <= 1 or not 0 < fraction <= 4:
             raise ValueError(
                 f"need tau >= 1, 0 <= margin <= 1, 0 < fraction <= 4; got {tau}, {margin}, "
                 f"{fraction}"
+            )
+        if depth_cap is not None and not 1 <= depth_cap <= 1000:
+            raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
+        if not 0 < threshold < math.inf or not 1 <= surprise < math.inf:
+            raise ValueError(
+                f"need 0 < threshold, 1 <= surprise, both finite; got {threshold}, {surprise}"
             )
         self.contexts = list(contexts)
         self.agents = list(contexts.values())
@@ -147,9 +190,13 @@ class ContextAgent:
         self.observation_space = observation_space
         self.action_space = action_space
         self.tau, self.margin, self.evidence, self.fraction = tau, margin, evidence, fraction
+        self.depth_cap = depth_cap
+        self.threshold, self.surprise = threshold, surprise
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
+        # stages each context stood still at most in its demonstrations (None: not known)
+        self._stands = [agent.training.get("longest_stand") for agent in self.agents]
 
     @property
     def no_match_count(self) -> int:
@@ -177,6 +224,7 @@ class ContextAgent:
             agent = PSLAgent(fallback=fallback, encoder=options.get("encoder"))
             agent.fit(sequences, target_accuracy=target_accuracy, max_passes=max_passes)
             agent.training["episodes"] = len(sequences)
+            agent.training["longest_stand"] = max(map(longest_stand, sequences), default=0)
             agents[name] = agent
         made = cls(agents, **options)
         if composites:
@@ -190,7 +238,7 @@ class ContextAgent:
         streams = []
         for sequence in composites:
             labels = self.segment(sequence, switch_cost=switch_cost)
-            stream: list = []
+            stream: list = [UPPER_START]
             for index, label in enumerate(labels):
                 if index == 0 or label != labels[index - 1]:
                     stream += [self.contexts[label], 0.0]
@@ -201,18 +249,19 @@ class ContextAgent:
             )
         upper = PSL()
         upper.train_until(streams, target_accuracy=1.0)
-        firsts = [self._upper_names[stream[0]] for stream in streams if stream]
+        firsts = [self._upper_names[stream[1]] for stream in streams if len(stream) > 1]
         self.upper = upper
         self.start = max(set(firsts), key=firsts.count) if firsts else self.start
         self.training["upper"] = {
             "composites": len(composites),
-            "segments": [stream[::2] for stream in streams],
+            "segments": [stream[1::2] for stream in streams],
             "size": len(upper),
         }
         return streams
 
     def stage_scores(self, sequence: Sequence[Event]) -> np.ndarray:
-        """Per stage k >= 1 and context: how well its forward model explained stage k's events
+        """Per stage k >= 1 and context: how well its forward model explained stage k's events,
+        relative to the stage's best context with ``depth_cap``
         (the observation after the action; with ``evidence="events"``, that action too)."""
         events = list(sequence)
         stages = (len(events) - 1) // 2
@@ -226,7 +275,7 @@ class ContextAgent:
         self, sequence: Sequence[Event], *, switch_cost: float = DEFAULT_SWITCH_COST
     ) -> list[int]:
         """The context of every stage of a demonstration (its first stage included), with the
-        fewest mispredicted events plus ``switch_cost`` per switch (Viterbi, offline)."""
+        least score lost plus ``switch_cost`` per switch (Viterbi, offline)."""
         scores = self.stage_scores(sequence)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
@@ -250,13 +299,18 @@ class ContextAgent:
     def _scores(self, history: Sequence[Event], observation: Event) -> np.ndarray:
         """Each context's score for the observation after ``history`` (which ends with the
         action taken) and, for ``"events"``, for that action after the history before it."""
-        return np.array(
-            [forward_score(a.library, history, observation, self.evidence) for a in self.agents]
+        scores = np.array(
+            [
+                forward_score(a.library, history, observation, self.evidence, self.depth_cap)
+                for a in self.agents
+            ]
         )
+        best = scores.max()
+        return scores / best if self.depth_cap is not None and best > 0 else scores
 
     def _begin(self, memory: ContextMemory, active: int, finished: int) -> ContextMemory:
         """``memory`` with ``active`` begun: the upper layer's history and predictions."""
-        upper: tuple = memory.upper
+        upper: tuple = memory.upper if memory.started else (UPPER_START,)
         if memory.started and self.upper is not None:
             upper = (*upper, duration_bin(finished))
         upper = (*upper, self.contexts[active])
@@ -272,6 +326,8 @@ class ContextAgent:
             active=active,
             upper=upper[-64:],
             since=0.0,
+            standing=0,
+            lead=(0.0,) * len(self.agents),
             next_context=next_context,
             expected=expected,
             started=True,
@@ -289,22 +345,37 @@ class ContextAgent:
         if len(self.agents) == 1:
             return memory
         old = np.asarray(memory.familiarity)
+        active, lead = memory.active, np.asarray(memory.lead)
         if memory.events and is_action_event(memory.events[-1]):
-            old = decayed(old, self._scores(memory.events, observation), self.tau)
+            scores = self._scores(memory.events, observation)
+            old = decayed(old, scores, self.tau)
+            lead = np.maximum(0.0, lead + scores - scores[active])
         familiarity = tuple(float(value) for value in old)
-        active = memory.active
         since = memory.since + (travel(memory.events[-1]) if memory.events else 0.0)
+        standing = memory.standing + 1 if memory.events and stands(memory.events[-1]) else 0
+        stand = self._stands[active]
         if self.upper is None:  # any context may take over
             best = max(range(len(self.agents)), key=lambda c: familiarity[c])
             switch = familiarity[best] > familiarity[active] + self.margin
         elif memory.next_context >= 0:  # only the one the upper layer expects next
             best = memory.next_context
-            switch = familiarity[best] > familiarity[active] + self.margin or (
-                bool(memory.expected) and since >= self.fraction * memory.expected
+            switch = (
+                lead[best] > self.threshold
+                or (bool(memory.expected) and since >= self.fraction * memory.expected)
+                or (stand is not None and standing > STAND_MARGIN * stand)  # past its demos
             )
         else:  # past what the composite demonstrations showed: the active context stays
             best, switch = active, False
-        updated = replace(memory, familiarity=familiarity, since=since)
+        if self.upper is not None and not switch:  # the upper layer is wrong here: surprise
+            other = int(np.argmax(lead))
+            best, switch = other, bool(lead[other] > self.surprise * self.threshold)
+        updated = replace(
+            memory,
+            familiarity=familiarity,
+            since=since,
+            lead=tuple(float(v) for v in lead),
+            standing=standing,
+        )
         if not switch:
             return updated
         switched = self._begin(updated, best, since)
@@ -406,6 +477,9 @@ class ContextAgent:
                     "margin": self.margin,
                     "evidence": self.evidence,
                     "fraction": self.fraction,
+                    "depth_cap": self.depth_cap,
+                    "threshold": self.threshold,
+                    "surprise": self.surprise,
                 },
                 "training": self.training,
             },
@@ -458,11 +532,19 @@ class ContextAgent:
                 margin=float(switching["margin"]),
                 evidence=switching["evidence"],
                 fraction=float(switching["fraction"]),
+                depth_cap=_optional_float(switching.get("depth_cap")),
+                threshold=float(switching.get("threshold", DEFAULT_THRESHOLD)),
+                surprise=float(switching.get("surprise", DEFAULT_SURPRISE)),
                 training=document["training"],
             )
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _optional_float(value: Any) -> float | None:
+    """A file's number or None (files written before ``depth_cap`` existed scored 0/1)."""
+    return None if value is None else float(value)
 
 
 def is_context_agent_file(path: str | os.PathLike) -> bool:
