@@ -20,6 +20,7 @@ from psl_gym.agents.loading import load_agent
 from psl_gym.agents.psl_agent import PSLAgent, demonstration_events
 from psl_gym.data.episodes import run_episode
 from psl_gym.envs.registration import make_env
+from psl_gym.envs.spaces import observation_space
 from psl_gym.errors import FileFormatError
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.evaluation import evaluate_policy_on_env, plot_trajectories
@@ -134,6 +135,17 @@ def test_a_damaged_file_is_named(tmp_path):
     (tmp_path / "other.json.gz").write_bytes(gzip.compress(b'{"format": "x", "version": 1}'))
     with pytest.raises(FileFormatError, match="expected a 'psl-contexts-agent' file"):
         ContextAgent.load(tmp_path / "other.json.gz")
+
+
+def test_a_file_asking_for_a_huge_space_is_refused_before_it_is_built(tmp_path):
+    path = tmp_path / "contexts.json"
+    toy_agent(observation_space=observation_space()).save(path)
+    document = json.loads(path.read_text())
+    huge = '{"type": "Box", "shape": [1000000000000], "dtype": "float32", "low": 0, "high": 1}'
+    document["observation_space"] = huge
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="damaged context agent.*a Box of shape"):
+        ContextAgent.load(path)
 
 
 def test_bad_options_are_refused():

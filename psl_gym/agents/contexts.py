@@ -60,7 +60,14 @@ from gymnasium import spaces
 
 from psl_gym.agents.encoding import ActionEvent, Event, EventEncoder, is_action_event
 from psl_gym.agents.familiarity import EVIDENCE, decayed, forward_score
-from psl_gym.agents.psl_agent import DEFAULT_FALLBACK, EnvMemory, PSLAgent, batched_predict
+from psl_gym.agents.psl_agent import (
+    DEFAULT_FALLBACK,
+    EnvMemory,
+    PSLAgent,
+    batched_predict,
+    space_from_json,
+    space_to_json,
+)
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError
 from psl_gym.fileio import read_json, write_json_atomic
@@ -443,11 +450,6 @@ class ContextAgent:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
-        from minari.serialization import serialize_space
-
-        def space(value: spaces.Space | None) -> str | None:
-            return None if value is None else serialize_space(value)
-
         write_json_atomic(
             path,
             {
@@ -470,8 +472,8 @@ class ContextAgent:
                 "encoder": self.encoder.to_dict(),
                 "max_speed": self.max_speed,
                 "env_ids": self.env_ids,
-                "observation_space": space(self.observation_space),
-                "action_space": space(self.action_space),
+                "observation_space": space_to_json(self.observation_space),
+                "action_space": space_to_json(self.action_space),
                 "switching": {
                     "tau": self.tau,
                     "margin": self.margin,
@@ -490,11 +492,6 @@ class ContextAgent:
     @classmethod
     def load(cls, path: str | os.PathLike) -> ContextAgent:
         """Read a file written by :meth:`save`; ``FileFormatError`` naming the problem."""
-        from minari.serialization import deserialize_space
-
-        def space(text: str | None) -> spaces.Space | None:
-            return None if text is None else deserialize_space(text)
-
         document = read_json(path, file_format=CONTEXT_FILE_FORMAT, versions={CONTEXT_FILE_VERSION})
         try:
             encoder = EventEncoder.from_dict(document["encoder"])
@@ -526,8 +523,8 @@ class ContextAgent:
                 encoder=encoder,
                 max_speed=max_speed,
                 env_ids=document["env_ids"],
-                observation_space=space(document["observation_space"]),
-                action_space=space(document["action_space"]),
+                observation_space=space_from_json(document["observation_space"]),
+                action_space=space_from_json(document["action_space"]),
                 tau=float(switching["tau"]),
                 margin=float(switching["margin"]),
                 evidence=switching["evidence"],

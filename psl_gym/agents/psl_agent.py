@@ -359,8 +359,6 @@ class PSLAgent:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
-        from minari.serialization import serialize_space
-
         write_json_atomic(
             path,
             {
@@ -368,8 +366,8 @@ class PSLAgent:
                 "encoder": self.encoder.to_dict(),
                 "max_speed": self.max_speed,
                 "env_ids": self.env_ids,
-                "observation_space": _space_to_json(serialize_space, self.observation_space),
-                "action_space": _space_to_json(serialize_space, self.action_space),
+                "observation_space": space_to_json(self.observation_space),
+                "action_space": space_to_json(self.action_space),
                 "training": self.training,
                 "fallback": self.fallback,
                 "help": {"threshold": self.help_threshold, "tau": self.help_tau},
@@ -395,8 +393,8 @@ class PSLAgent:
                 encoder=_encoder_from_json(document["encoder"]),
                 max_speed=document["max_speed"],
                 env_ids=_env_ids_from_json(document["env_ids"]),
-                observation_space=_space_from_json(document["observation_space"]),
-                action_space=_space_from_json(document["action_space"]),
+                observation_space=space_from_json(document["observation_space"]),
+                action_space=space_from_json(document["action_space"]),
                 training=training,
                 fallback=_require_string(document["fallback"], "fallback"),
             )
@@ -506,18 +504,22 @@ def _env_ids_from_json(value: Any) -> list[str]:
     return value
 
 
-def _space_to_json(serialize: Any, space: spaces.Space | None) -> str | None:
-    return None if space is None else serialize(space)
+def space_to_json(space: spaces.Space | None) -> str | None:
+    """An agent file's space: Minari's JSON form, or None."""
+    from minari.serialization import serialize_space
+
+    return None if space is None else serialize_space(space)
 
 
-def _space_from_json(text: Any) -> spaces.Space | None:
-    """A space of the file (checked before it is built: a Box may not ask for terabytes)."""
-    from psl_gym.data.metadata import space_from_json
+def space_from_json(text: Any) -> spaces.Space | None:
+    """An agent file's space, checked before it is built (a Box may not ask for terabytes);
+    ``ValueError`` saying what is wrong."""
+    from psl_gym.data.metadata import space_from_json as checked_space
 
     if text is None:
         return None
     try:
-        return space_from_json(text)
+        return checked_space(text)
     except ValueError as exc:
         raise ValueError(f"the space {short_repr(text)} {exc}") from None
 
