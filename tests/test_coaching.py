@@ -145,6 +145,9 @@ class AlwaysTeacher:
     def take_over(self):
         self.teacher.take_over()
 
+    def watch(self, observation, action):
+        self.teacher.watch(observation, action)
+
     def act(self, observation):
         self.stages += 1
         if self.stages == self.interrupt_at:
@@ -280,3 +283,27 @@ def test_keyboard_coaching_episode_records_the_drivers(datasets_path):
         pygame.display.quit()
     assert episode.takeovers[0].stage == 0 and episode.teacher_stages == len(episode.recorder)
     assert all(info["driver"] == "teacher" for info in episode.recorder.infos[1:])
+
+
+@pytest.mark.parametrize("env_id", ["KheperaUnload-v0", "KheperaDelivery-v0"])
+def test_a_takeover_continues_the_teachers_plan_from_what_it_watched(env_id):
+    """Taken over during the push, the teacher goes on from there; begun afresh, its Task 4
+    plan would look for the cylinder to load and never finish."""
+    env = make_env(env_id)
+    driver = make_teacher(env)  # drives as the agent would, the coach watching
+    coach = ScriptedCoach(env, deterministic=True)
+    observation, info = env.reset(seed=500_004)
+    coach.begin_episode()
+    watched = 0
+    while info["phase"] != "push" or watched < 5:
+        action, _ = driver.predict(observation, deterministic=True)
+        coach.watch(observation, action)
+        observation, _, _, _, info = env.step(action)
+        watched += info["phase"] == "push"
+    coach.take_over()
+    stages, terminated = 0, False
+    while not terminated and stages < 200:  # the teacher itself needs about 60 stages here
+        observation, _, terminated, _, info = env.step(coach.act(observation))
+        stages += 1
+    env.close()
+    assert info["is_success"] and stages < 150

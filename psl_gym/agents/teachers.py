@@ -64,6 +64,7 @@ Every draw comes from the teacher's own generator, seeded at each episode start 
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -249,6 +250,14 @@ class Teacher:
         self.stage += 1
         action = np.asarray(COMMANDS[command], dtype=np.float32)
         return (action.reshape(1, 2) if len(shape) == 2 else action), state
+
+    def watch(self, observation: Any, action: Any) -> None:
+        """A stage someone else drove (a coached robot): the teacher sees it and follows its
+        plan as the robot goes, expecting the robot to answer ``action`` (one of
+        :data:`COMMANDS`; otherwise its own key), so a takeover continues from what it saw."""
+        self.predict(observation, deterministic=True)
+        with contextlib.suppress(ValueError):
+            self.command = self.commands[-1] = command_name(action, self.base.max_speed)
 
     # ------------------------------------------------------------------ perception and timing
 

@@ -14,9 +14,11 @@ holds the takeover key. At the hand-back the library learns the teacher's stages
 The teachers:
 
 - :class:`ScriptedCoach`: the scripted teacher of the task
-  (:func:`psl_gym.agents.teachers.make_teacher`), which watches the robot from above; it begins
-  its plan afresh at each takeover, and steps in by itself when it sees the robot against a
-  wall for ``OFF_COURSE_S`` or standing still for ``TEACHER_STUCK_S``.
+  (:func:`psl_gym.agents.teachers.make_teacher`), which watches the robot from above every
+  stage and follows its plan as the robot goes (``Teacher.watch``), so a takeover continues
+  from what it saw (the hands' work and the unloads so far), never afresh; it steps in by
+  itself when it sees the robot against a wall for ``OFF_COURSE_S`` or standing still for
+  ``TEACHER_STUCK_S``.
 - :class:`KeyboardCoach`: a person at the keyboard (a pygame window). Holding ``TAKEOVER_KEY``
   (tab) takes over, the command keys of :mod:`psl_gym.envs.commands` drive, releasing tab hands
   back; escape ends the session. The caption shows who drives and the agent's familiarity.
@@ -81,6 +83,7 @@ class ScriptedCoach:
         self.begin_episode()
 
     def begin_episode(self) -> None:
+        self.teacher.reset()
         self._watch()
 
     def _watch(self) -> None:
@@ -95,11 +98,15 @@ class ScriptedCoach:
         return self.scraping >= _stages(OFF_COURSE_S) or self.stuck.update(info)
 
     def take_over(self) -> None:
-        self.teacher.reset()  # its plan begins again from what it sees now
+        """Nothing to begin: it has followed the robot all along (:meth:`watch`)."""
 
     def act(self, observation: Any) -> np.ndarray:
         action, _ = self.teacher.predict(observation, deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float32)
+
+    def watch(self, observation: Any, action: np.ndarray) -> None:
+        """A stage the agent drove (``action``): the teacher sees it and keeps its plan going."""
+        self.teacher.watch(observation, action)
 
     def holds(self) -> bool | None:
         """None: it hands back by the agent's familiarity (a keyboard teacher: its key)."""
@@ -162,6 +169,9 @@ class KeyboardCoach:
         from psl_gym.envs.commands import COMMANDS
 
         return np.asarray(COMMANDS[self.command], dtype=np.float32)
+
+    def watch(self, observation: Any, action: np.ndarray) -> None:
+        """A person sees the robot for themselves: nothing to keep."""
 
     def holds(self) -> bool | None:
         self._pump()
@@ -276,6 +286,7 @@ def coach_episode(
             episode.teacher_stages += 1
         else:
             action = normalized_action(speeds, max_speed)
+            coach.watch(observation, action)
             episode.agent_stages += 1
         events += [memory.levels, speeds]
         driver = AGENT if takeover is None else TEACHER
