@@ -324,15 +324,19 @@ def run_jobs(
     workers: int | None = None,
     ray_address: str | None = None,
     use_ray: bool = False,
-    on_result: Callable[[JobResult], None] | None = None,
-) -> tuple[list[JobResult], KeyboardInterrupt | None]:
+    on_result: Callable[[Any], None] | None = None,
+    run: Callable[[Any], Any] = run_job,
+    cost: Callable[[Any], int] | None = None,
+) -> tuple[list[Any], KeyboardInterrupt | None]:
     """Run ``jobs`` and return their results in job order, and the interruption that stopped
     the run early (``None``: every job finished).
 
     ``workers``: processes (default: every core; 1 runs in this process). ``use_ray``: Ray
     tasks instead, on the cluster at ``ray_address`` (None: a local Ray instance). Ctrl-C stops
-    the workers; the results finished by then are returned, marked partial.
+    the workers; the results finished by then are returned, marked partial. ``run`` and
+    ``cost`` (its stages at most, :func:`expected_cost`): another experiment's jobs.
     """
+    cost = cost or expected_cost
     done: dict[int, JobResult] = {}
 
     def finished(index: int, result: JobResult) -> None:
@@ -345,12 +349,12 @@ def run_jobs(
         if use_ray:
             from psl_gym.experiments.ray_runner import run_on_ray
 
-            run_on_ray(jobs, run_job, finished, cost=expected_cost, address=ray_address)
+            run_on_ray(jobs, run, finished, cost=cost, address=ray_address)
         elif (workers or os.cpu_count() or 1) == 1 or len(jobs) == 1:
             for index, job in enumerate(jobs):
-                finished(index, run_job(job))
+                finished(index, run(job))
         else:
-            _run_in_processes(jobs, workers or os.cpu_count() or 1, finished)
+            _run_in_processes(jobs, workers or os.cpu_count() or 1, finished, run, cost)
     except KeyboardInterrupt as stopped:  # Ctrl-C, or SIGTERM as errors.Terminated
         interrupt = stopped
     return [done[i] for i in sorted(done)], interrupt
@@ -369,7 +373,11 @@ def expected_cost(job: Job) -> int:
 
 
 def _run_in_processes(
-    jobs: Sequence[Job], workers: int, finished: Callable[[int, JobResult], None]
+    jobs: Sequence[Any],
+    workers: int,
+    finished: Callable[[int, Any], None],
+    run: Callable[[Any], Any] = run_job,
+    cost: Callable[[Any], int] = expected_cost,
 ) -> None:
     import concurrent.futures
     import multiprocessing
@@ -378,8 +386,8 @@ def _run_in_processes(
     context = multiprocessing.get_context("fork")
     pool = concurrent.futures.ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context)
     try:
-        order = sorted(range(len(jobs)), key=lambda i: -expected_cost(jobs[i]))
-        futures = {pool.submit(run_job, jobs[index]): index for index in order}
+        order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]))
+        futures = {pool.submit(run, jobs[index]): index for index in order}
         for future in concurrent.futures.as_completed(futures):
             finished(futures[future], future.result())
     except BaseException:

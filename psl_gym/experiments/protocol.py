@@ -58,6 +58,9 @@ class Scale:
     curve_sets: int  # demonstration sets per point of the curve
     curve_rollouts: int  # test layouts per set and point
     bc: bool  # behaviour cloning beside PSL where Stable-Baselines3 is installed
+    coaching_runs: int = 10  # independent runs (demonstration sets) of the coaching section
+    coaching_episodes: tuple[int, ...] = (5, 10, 20)  # coaching episodes K at each point
+    coaching_rollouts: int = 10  # test layouts per run and point
 
 
 # The paper's minutes of demonstration (its Table 1 training events), not its counts: the
@@ -84,6 +87,9 @@ QUICK_SCALE = Scale(
     curve_sets=1,
     curve_rollouts=2,
     bc=False,
+    coaching_runs=1,
+    coaching_episodes=(1,),
+    coaching_rollouts=1,
 )
 
 
