@@ -1,99 +1,56 @@
-"""Development figures of coaching (development layouts only, never the test layouts).
+"""The coaching experiment (psl_gym.experiments.coaching_study) on development layouts, where
+the coach's settings are tuned: demonstrations only against robot-gated and teacher-gated
+coaching from the same 3 demonstrations, clean success against teacher time.
 
-Task 1: PSL trained on 3 teacher demonstrations, then coached by the scripted teacher for K
-episodes (on demonstration seeds the demonstrations do not use), against PSL trained on
-teacher demonstrations only, as many as make the same teacher seconds (the 3 plus the
-coaching's takeovers). Both are evaluated with no one to help (``help_threshold`` off): clean
-success (success with no stage in wall contact) on the development layouts.
+    PYTHONPATH=. python3 scripts/coaching_dev.py --tasks KheperaLoad-v0 --runs 4 --rollouts 10 \\
+        --help-threshold 0.2 --margin 0.3 --max-takeover 10 --out coaching-dev
 
-    PYTHONPATH=. python3 scripts/coaching_dev.py --coached 5 --layouts 20
+``--layouts test`` gives the reported figures (as ``psl-gym reproduce``'s section does, at the
+paper scale's size by default); nothing is chosen on them.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 
-from psl_gym.envs.khepera import STAGE_DURATION_S
-from psl_gym.envs.registration import make_env
-from psl_gym.experiments import benchmark, protocol
-from psl_gym.experiments.coaching import (
-    DEFAULT_HELP_THRESHOLD,
-    HAND_BACK_MARGIN,
-    ScriptedCoach,
-    coach_episode,
-)
-from psl_gym.experiments.training import fit_psl
-
-TASK = protocol.LOAD
-COACHING_SEEDS_FROM = 500  # within demonstration set 0's range, past any demonstration used
-
-
-def clean_success(agent, layouts) -> int:
-    env = make_env(TASK)
-    try:
-        return sum(benchmark.play(env, agent, seed).clean_success for seed in layouts)
-    finally:
-        env.close()
+from psl_gym.experiments import coaching_study, protocol
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--demonstrations", type=int, default=3)
-    parser.add_argument("--coached", type=int, default=5, help="coaching episodes K")
-    parser.add_argument("--layouts", type=int, default=20, help="development layouts")
-    parser.add_argument("--set", type=int, default=0, help="demonstration and layout set")
+    scale = protocol.PAPER_SCALE
+    parser.add_argument("--tasks", nargs="+", default=list(protocol.TASKS))
+    parser.add_argument("--runs", type=int, default=scale.coaching_runs)
+    parser.add_argument("--episodes", type=int, nargs="+", default=list(scale.coaching_episodes))
+    parser.add_argument("--rollouts", type=int, default=scale.coaching_rollouts)
+    parser.add_argument("--layouts", choices=("development", "test"), default="development")
+    parser.add_argument(
+        "--help-threshold", type=float, default=coaching_study.Settings.help_threshold
+    )
+    parser.add_argument("--margin", type=float, default=coaching_study.Settings.hand_back_margin)
+    parser.add_argument(
+        "--max-takeover", type=float, default=coaching_study.Settings.max_takeover_s
+    )
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--out", default="coaching-dev")
     args = parser.parse_args()
-    seeds = protocol.demonstration_seeds(TASK, args.set, COACHING_SEEDS_FROM + args.coached)
-    layouts = protocol.layout_seeds(TASK, args.set, args.layouts, kind="development")
-    demos = benchmark.demonstrations([(TASK, seeds[: args.demonstrations])])
-    demo_seconds = sum(len(e) for e in demos.episodes) * STAGE_DURATION_S
-
-    coached = fit_psl(demos)
-    coached.set_help(DEFAULT_HELP_THRESHOLD)
-    env = make_env(TASK)
-    teacher_stages = takeovers = 0
-    try:
-        coach = ScriptedCoach(env)
-        for seed in seeds[COACHING_SEEDS_FROM:]:
-            episode = coach_episode(
-                env,
-                coached,
-                coach,
-                seed=seed,
-                hand_back_above=DEFAULT_HELP_THRESHOLD + HAND_BACK_MARGIN,
-            )
-            teacher_stages += episode.teacher_stages
-            takeovers += len(episode.takeovers)
-    finally:
-        env.close()
-    coached.set_help(None)
-    budget = demo_seconds + teacher_stages * STAGE_DURATION_S
-
-    count = args.demonstrations
-    while True:  # demonstrations only, up to the same teacher seconds
-        more = benchmark.demonstrations([(TASK, seeds[:count])])
-        seconds = sum(len(e) for e in more.episodes) * STAGE_DURATION_S
-        if seconds >= budget or count >= COACHING_SEEDS_FROM:
-            break
-        count += 1
-    baseline = fit_psl(more)
-    figures = {
-        "task": TASK,
-        "set": args.set,
-        "layouts": args.layouts,
-        "demonstrations": args.demonstrations,
-        "demonstration_seconds": round(demo_seconds, 1),
-        "coached_episodes": args.coached,
-        "takeovers": takeovers,
-        "coaching_teacher_seconds": round(teacher_stages * STAGE_DURATION_S, 1),
-        "coached_clean_success": clean_success(coached, layouts),
-        "demos_only_demonstrations": count,
-        "demos_only_teacher_seconds": round(seconds, 1),
-        "demos_only_clean_success": clean_success(baseline, layouts),
-        "three_demos_clean_success": clean_success(fit_psl(demos), layouts),
-    }
-    print(json.dumps(figures))
+    summary = coaching_study.study(
+        args.out,
+        env_ids=args.tasks,
+        scale=replace(
+            scale,
+            coaching_runs=args.runs,
+            coaching_episodes=tuple(args.episodes),
+            coaching_rollouts=args.rollouts,
+        ),
+        layouts=args.layouts,
+        settings=coaching_study.Settings(args.help_threshold, args.margin, args.max_takeover),
+        workers=args.workers,
+    )
+    print(coaching_study.table(summary))
+    print(json.dumps(summary["targets"]))
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ runs with Wilson intervals. One job per task and run, in the benchmark's process
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +43,7 @@ from psl_gym.experiments.coaching import (
     ScriptedCoach,
     coach_episode,
 )
-from psl_gym.fileio import atomic_output
+from psl_gym.fileio import atomic_output, write_text_atomic
 
 START_DEMONSTRATIONS = 3
 COACHING_SEEDS_FROM = 500  # coaching episodes: demonstration seeds of the set from here on
@@ -303,6 +304,41 @@ def run_study(
     return results
 
 
+def study(
+    out_dir: str | Path,
+    *,
+    env_ids: Sequence[str] = protocol.TASKS,
+    scale: protocol.Scale = protocol.PAPER_SCALE,
+    seed: int = 0,
+    layouts: str = "test",
+    settings: Settings = Settings(),
+    workers: int | None = None,
+    on_result: Any = None,
+) -> dict[str, Any]:
+    """The experiment at ``scale`` (``coaching_runs``, ``coaching_episodes``,
+    ``coaching_rollouts``): ``coaching.json`` and ``coaching.png`` in ``out_dir``; returns the
+    summary (:func:`summarize`)."""
+    jobs = plan(
+        env_ids,
+        runs=scale.coaching_runs,
+        episodes=scale.coaching_episodes,
+        rollouts=scale.coaching_rollouts,
+        seed=seed,
+        layouts=layouts,
+        settings=settings,
+    )
+    summary = {
+        "layouts": layouts,
+        "seed": seed,
+        **summarize(run_study(jobs, workers=workers, on_result=on_result)),
+    }
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "coaching.json", json.dumps(summary, indent=1) + "\n")
+    plot(summary, out / "coaching.png")
+    return summary
+
+
 # ------------------------------------------------------------------ pooling
 
 
@@ -493,6 +529,7 @@ __all__ = [
     "plot",
     "run_study",
     "run_study_job",
+    "study",
     "summarize",
     "table",
 ]
