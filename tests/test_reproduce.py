@@ -30,6 +30,8 @@ def test_a_quick_run_writes_the_report_figures_and_tables(quick_run):
         "demonstrations.png",
         "benchmark.png",
         "benchmark.json",
+        "coaching.png",
+        "coaching.json",
     ):
         assert (out / name).stat().st_size > 0, name
     for stem in ("load", "corridor", "unload", "delivery"):
@@ -58,7 +60,11 @@ def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     assert int(rows[3]["training_events"]) > max(int(row["training_events"]) for row in rows[:3])
     report = (out / "report.md").read_text()
     headings = ("## Table 1", "## Fig. 3", "## Success against demonstrations", "## Timings")
-    for heading in (*headings, "## The benchmark: every agent, every set"):
+    for heading in (
+        *headings,
+        "## The benchmark: every agent, every set",
+        "## Coaching against demonstrations",
+    ):
         assert heading in report
     for task in ("| Task 1 |", "| Task 2 |", "| Task 3 |", "| Task 4 |"):
         assert task in report

@@ -6,7 +6,8 @@ from PSL on the set's first ``START_DEMONSTRATIONS`` teacher demonstrations:
 
 - ``demonstrations``: PSL on the set's first N demonstrations; teacher time: their duration.
   One point per coaching point, N the fewest demonstrations that take at least the robot-gated
-  arm's teacher time there (equal teacher time, run by run), and one at the paper's minutes;
+  arm's teacher time there (equal teacher time, run by run), and one at the paper's minutes
+  (``paper_point``);
 - ``robot-gated``: coached (:func:`coaching.coach_episode`) with help on: the agent asks where
   its familiarity drops or it predicts no action, and the scripted coach also steps in where it
   sees the robot against a wall or stuck; teacher time: the demonstrations and the takeovers;
@@ -81,6 +82,7 @@ class StudyJob:
     layout_seeds: tuple[int, ...]
     seed: int = 0  # the protocol's run seed
     settings: Settings = Settings()
+    paper_point: bool = True  # demonstrations only at the paper's minutes too
 
 
 @dataclass
@@ -135,6 +137,7 @@ def plan(
     seed: int = 0,
     layouts: str = "test",
     settings: Settings = Settings(),
+    paper_point: bool = True,
 ) -> list[StudyJob]:
     """One job per task and run; ``layouts``: ``"test"`` (figures) or ``"development"``."""
     if not 1 <= runs <= protocol.MAX_SETS:
@@ -151,6 +154,7 @@ def plan(
                 tuple(protocol.layout_seeds(env_id, run, rollouts, seed, layouts)),
                 seed,
                 settings,
+                paper_point,
             )
             for env_id in env_ids
             for run in range(runs)
@@ -264,7 +268,8 @@ def _run_study_job(job: StudyJob) -> StudyResult:
                         )  # it is called; its step-ins: takeovers - asked
                     points.append(point)
         budgets = [p.teacher_s for p in points if p.arm == ROBOT_GATED and p.index > 0]
-        budgets.append(60.0 * PAPER_TEACHER_MIN[job.env_id])
+        if job.paper_point:
+            budgets.append(60.0 * PAPER_TEACHER_MIN[job.env_id])
         for index, budget in enumerate(budgets, start=1):
             count = teacher.count_for(budget)
             agent = fit_psl(teacher.first(count))
@@ -288,7 +293,7 @@ def expected_cost(job: StudyJob) -> int:
     from gymnasium import registry
 
     limit = registry[job.env_id].max_episode_steps or 1
-    plays = 1 + 3 * len(job.episodes) + 1
+    plays = 1 + 3 * len(job.episodes) + job.paper_point
     return limit * (plays * len(job.layout_seeds) + 2 * job.episodes[-1])
 
 
@@ -316,8 +321,8 @@ def study(
     on_result: Any = None,
 ) -> dict[str, Any]:
     """The experiment at ``scale`` (``coaching_runs``, ``coaching_episodes``,
-    ``coaching_rollouts``): ``coaching.json`` and ``coaching.png`` in ``out_dir``; returns the
-    summary (:func:`summarize`)."""
+    ``coaching_rollouts``, ``coaching_paper_point``): ``coaching.json`` and ``coaching.png``
+    in ``out_dir``; returns the summary (:func:`summarize`)."""
     jobs = plan(
         env_ids,
         runs=scale.coaching_runs,
@@ -326,6 +331,7 @@ def study(
         seed=seed,
         layouts=layouts,
         settings=settings,
+        paper_point=scale.coaching_paper_point,
     )
     summary = {
         "layouts": layouts,

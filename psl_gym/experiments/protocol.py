@@ -61,6 +61,7 @@ class Scale:
     coaching_runs: int = 10  # independent runs (demonstration sets) of the coaching section
     coaching_episodes: tuple[int, ...] = (5, 10, 20)  # coaching episodes K at each point
     coaching_rollouts: int = 10  # test layouts per run and point
+    coaching_paper_point: bool = True  # demonstrations only at the paper's minutes too
 
 
 # The paper's minutes of demonstration (its Table 1 training events), not its counts: the
@@ -90,6 +91,7 @@ QUICK_SCALE = Scale(
     coaching_runs=1,
     coaching_episodes=(1,),
     coaching_rollouts=1,
+    coaching_paper_point=False,
 )
 
 

@@ -18,7 +18,10 @@ Table 1, Fig. 3, success over demonstration sets and against demonstrations.
    (``comparison.csv``, ``comparison.png``);
 5. PSL's success against the number of demonstrations for Tasks 1-3, with intervals
    (``demonstrations.png``);
-6. a demonstration beside a repetition for every task (``trajectory-*.png``).
+6. a demonstration beside a repetition for every task (``trajectory-*.png``);
+7. coaching against demonstrations: clean success against teacher time for demonstrations
+   only and for 3 demonstrations followed by robot-gated or teacher-gated coaching, per task
+   (:mod:`psl_gym.experiments.coaching_study`; ``coaching.png``, ``coaching.json``).
 
 Every figure comes from test layouts, which nothing was tuned on; the work runs on every core.
 ``--quick`` is a much smaller run for tests and a first look. PPO, which learns from the
@@ -395,6 +398,17 @@ def _plot_curves(curves: dict[str, dict[int, dict[str, Any]]], path: Path) -> No
         figure.savefig(output, format="png", dpi=110)
 
 
+def coaching_section(run: Run) -> str:
+    """Coaching against demonstrations only, from the same 3 demonstrations, every task."""
+    from psl_gym.experiments import coaching_study
+
+    jobs = len(TASKS) * run.scale.coaching_runs
+    summary = coaching_study.study(
+        run.out_dir, scale=run.scale, seed=run.seed, workers=run.workers, on_result=_progress(jobs)
+    )
+    return coaching_study.table(summary)
+
+
 def train_set0_agents(run: Run) -> str:
     """PSL on set 0 of every task, from the datasets (the agents Table 1 measured), saved."""
     from psl_gym.experiments.training import fit_psl
@@ -480,6 +494,7 @@ def reproduce(
         ("curve", "Success against demonstrations", lambda: demonstration_curve(run, progress)),
         ("agents", "The agents of set 0", lambda: train_set0_agents(run)),
         ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
+        ("coaching", "Coaching against demonstrations", lambda: coaching_section(run)),
     ]
     started = time.perf_counter()
     with datasets_in(run.out_dir / "datasets"):
@@ -512,6 +527,13 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         "curve": "![success against demonstrations](demonstrations.png)\n\nEach point: PSL "
         f"trained on the first N demonstrations of {scale.curve_sets} independent sets, "
         f"{scale.curve_rollouts} test layouts per set.",
+        "coaching": "![coaching against demonstrations](coaching.png)\n\nEach point pooled "
+        f"over {scale.coaching_runs} independent runs (demonstration sets), "
+        f"{scale.coaching_rollouts} test layouts per run, every agent played with nobody to "
+        "help. Teacher time: the demonstrations and the takeovers; watched: every stage the "
+        "teacher-gated teacher watched (robot-gated: the stages it drove). Coaching episodes "
+        "are on demonstration seeds, never on test or development layouts. All points and "
+        "the comparisons: `coaching.json`.",
         "table1": "In brackets: the paper's Table 1. PSL trained on demonstration set 0, "
         f"played on its {scale.rollouts} test layouts (the benchmark's set 0). Rows: "
         "`table1.csv`.",
