@@ -58,6 +58,7 @@ class Scale:
     curve_sets: int  # demonstration sets per point of the curve
     curve_rollouts: int  # test layouts per set and point
     bc: bool  # behaviour cloning beside PSL where Stable-Baselines3 is installed
+    # the coaching section: at these defaults (PAPER_SCALE) about 5.3 min on 2 idle cores
     coaching_runs: int = 10  # independent runs (demonstration sets) of the coaching section
     coaching_episodes: tuple[int, ...] = (5, 10, 20)  # coaching episodes K at each point
     coaching_rollouts: int = 10  # test layouts per run and point
