@@ -18,7 +18,11 @@ from psl_gym.experiments.coaching_study import (
 LOAD = protocol.LOAD
 EPISODES = (1, 2)
 SCALE = replace(
-    protocol.QUICK_SCALE, coaching_runs=1, coaching_episodes=EPISODES, coaching_rollouts=2
+    protocol.QUICK_SCALE,
+    coaching_runs=1,
+    coaching_episodes=EPISODES,
+    coaching_rollouts=2,
+    coaching_paper_point=True,
 )
 
 

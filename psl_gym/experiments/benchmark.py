@@ -325,7 +325,7 @@ def run_jobs(
     ray_address: str | None = None,
     use_ray: bool = False,
     on_result: Callable[[Any], None] | None = None,
-    run: Callable[[Any], Any] = run_job,
+    run: Callable[[Any], Any] | None = None,
     cost: Callable[[Any], int] | None = None,
 ) -> tuple[list[Any], KeyboardInterrupt | None]:
     """Run ``jobs`` and return their results in job order, and the interruption that stopped
@@ -334,9 +334,10 @@ def run_jobs(
     ``workers``: processes (default: every core; 1 runs in this process). ``use_ray``: Ray
     tasks instead, on the cluster at ``ray_address`` (None: a local Ray instance). Ctrl-C stops
     the workers; the results finished by then are returned, marked partial. ``run`` and
-    ``cost`` (its stages at most, :func:`expected_cost`): another experiment's jobs.
+    ``cost`` (its stages at most): another experiment's jobs (default :func:`run_job`,
+    :func:`expected_cost`).
     """
-    cost = cost or expected_cost
+    run, cost = run or run_job, cost or expected_cost
     done: dict[int, JobResult] = {}
 
     def finished(index: int, result: JobResult) -> None:
@@ -376,8 +377,8 @@ def _run_in_processes(
     jobs: Sequence[Any],
     workers: int,
     finished: Callable[[int, Any], None],
-    run: Callable[[Any], Any] = run_job,
-    cost: Callable[[Any], int] = expected_cost,
+    run: Callable[[Any], Any],
+    cost: Callable[[Any], int],
 ) -> None:
     import concurrent.futures
     import multiprocessing
