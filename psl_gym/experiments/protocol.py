@@ -58,6 +58,11 @@ class Scale:
     curve_sets: int  # demonstration sets per point of the curve
     curve_rollouts: int  # test layouts per set and point
     bc: bool  # behaviour cloning beside PSL where Stable-Baselines3 is installed
+    # the coaching section: at these defaults (PAPER_SCALE) about 5.3 min on 2 idle cores
+    coaching_runs: int = 10  # independent runs (demonstration sets) of the coaching section
+    coaching_episodes: tuple[int, ...] = (5, 10, 20)  # coaching episodes K at each point
+    coaching_rollouts: int = 10  # test layouts per run and point
+    coaching_paper_point: bool = True  # demonstrations only at the paper's minutes too
 
 
 # The paper's minutes of demonstration (its Table 1 training events), not its counts: the
@@ -84,6 +89,10 @@ QUICK_SCALE = Scale(
     curve_sets=1,
     curve_rollouts=2,
     bc=False,
+    coaching_runs=1,
+    coaching_episodes=(1,),
+    coaching_rollouts=1,
+    coaching_paper_point=False,
 )
 
 

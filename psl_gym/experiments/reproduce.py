@@ -21,7 +21,10 @@ Table 1, Fig. 3, success over demonstration sets and against demonstrations.
 6. the two-layer agent (one library per sub-task, an upper PSL over them) on set 0: which
    sub-task it recognizes in held-out teacher demonstrations (``delivery-contexts.agent.json.gz``);
 7. a demonstration beside a repetition for every task (``trajectory-*.png``), and Task 4 by
-   the two-layer agent coloured by context (``trajectory-delivery-contexts.png``).
+   the two-layer agent coloured by context (``trajectory-delivery-contexts.png``);
+8. coaching against demonstrations: clean success against teacher time for demonstrations
+   only and for 3 demonstrations followed by robot-gated or teacher-gated coaching, per task
+   (:mod:`psl_gym.experiments.coaching_study`; ``coaching.png``, ``coaching.json``).
 
 Every figure comes from test layouts, which nothing was tuned on; the work runs on every core.
 ``--quick`` is a much smaller run for tests and a first look. PPO, which learns from the
@@ -406,6 +409,17 @@ def _plot_curves(curves: dict[str, dict[int, dict[str, Any]]], path: Path) -> No
         figure.savefig(output, format="png", dpi=110)
 
 
+def coaching_section(run: Run) -> str:
+    """Coaching against demonstrations only, from the same 3 demonstrations, every task."""
+    from psl_gym.experiments import coaching_study
+
+    jobs = len(TASKS) * run.scale.coaching_runs
+    summary = coaching_study.study(
+        run.out_dir, scale=run.scale, seed=run.seed, workers=run.workers, on_result=_progress(jobs)
+    )
+    return coaching_study.table(summary)
+
+
 def train_set0_agents(run: Run) -> str:
     """PSL on set 0 of every task, from the datasets (the agents Table 1 measured), saved."""
     from psl_gym.experiments.training import fit_psl
@@ -539,6 +553,7 @@ def reproduce(
         ("agents", "The agents of set 0", lambda: train_set0_agents(run)),
         ("recognition", "Recognition", lambda: recognition(run)),
         ("trajectories", "Demonstration and repetition", lambda: trajectories(run)),
+        ("coaching", "Coaching against demonstrations", lambda: coaching_section(run)),
     ]
     started = time.perf_counter()
     with datasets_in(run.out_dir / "datasets"):
@@ -579,6 +594,13 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         "stage of teacher demonstrations recorded on set 0's test layouts, online as it acts; "
         "a stage counts where the label is the sub-task the simulator's phase belongs to. "
         "Tasks 1-3 from their first 2 s on.",
+        "coaching": "![coaching against demonstrations](coaching.png)\n\nEach point pooled "
+        f"over {scale.coaching_runs} independent runs (demonstration sets), "
+        f"{scale.coaching_rollouts} test layouts per run, every agent played with nobody to "
+        "help. Teacher time: the demonstrations and the takeovers; watched: every stage the "
+        "teacher-gated teacher watched (robot-gated: the stages it drove). Coaching episodes "
+        "are on demonstration seeds, never on test or development layouts. All points and "
+        "the comparisons: `coaching.json`.",
         "table1": "In brackets: the paper's Table 1. PSL trained on demonstration set 0, "
         f"played on its {scale.rollouts} test layouts (the benchmark's set 0). Rows: "
         "`table1.csv`.",
