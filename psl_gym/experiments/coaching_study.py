@@ -50,13 +50,6 @@ START_DEMONSTRATIONS = 3
 COACHING_SEEDS_FROM = 500  # coaching episodes: demonstration seeds of the set from here on
 DEMONSTRATIONS, ROBOT_GATED, TEACHER_GATED = "demonstrations", "robot-gated", "teacher-gated"
 ARMS = (DEMONSTRATIONS, ROBOT_GATED, TEACHER_GATED)
-# The paper's minutes of demonstration (Sect. 4.1); Task 4: Tasks 1-3's and its 2-min demo.
-PAPER_TEACHER_MIN = {
-    protocol.LOAD: 2.6,
-    protocol.CORRIDOR: 8.7,
-    protocol.UNLOAD: 4.6,
-    protocol.DELIVERY: 2.6 + 8.7 + 4.6 + 2.0,
-}
 
 
 @dataclass(frozen=True)
@@ -269,7 +262,7 @@ def _run_study_job(job: StudyJob) -> StudyResult:
                     points.append(point)
         budgets = [p.teacher_s for p in points if p.arm == ROBOT_GATED and p.index > 0]
         if job.paper_point:
-            budgets.append(60.0 * PAPER_TEACHER_MIN[job.env_id])
+            budgets.append(60.0 * protocol.PAPER_TEACHER_MIN[job.env_id])
         for index, budget in enumerate(budgets, start=1):
             count = teacher.count_for(budget)
             agent = fit_psl(teacher.first(count))
@@ -420,7 +413,7 @@ def targets(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if not arm[ROBOT_GATED]:
             continue
         coached = [r for i, r in sorted(arm[ROBOT_GATED].items()) if i > 0]
-        within = [r for r in coached if r["teacher_min"] <= PAPER_TEACHER_MIN[env_id]]
+        within = [r for r in coached if r["teacher_min"] <= protocol.PAPER_TEACHER_MIN[env_id]]
         equal_time = [
             {
                 "coaching_episodes": r["coaching_episodes"],
@@ -444,7 +437,7 @@ def targets(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         ]
         last = within[-1] if within else None
         out[env_id] = {
-            "paper_teacher_min": PAPER_TEACHER_MIN[env_id],
+            "paper_teacher_min": protocol.PAPER_TEACHER_MIN[env_id],
             "within_paper_minutes": None
             if last is None
             else {
@@ -489,7 +482,7 @@ def plot(summary: dict[str, Any], path: str | Path) -> None:
             low = [v - 100 * r["clean_ci95"][0] for v, r in zip(y, rows, strict=True)]
             high = [100 * r["clean_ci95"][1] - v for v, r in zip(y, rows, strict=True)]
             ax.errorbar(x, y, [low, high], fmt=styles[arm], capsize=2, ms=4, label=arm)
-        ax.axvline(PAPER_TEACHER_MIN[env_id], color="grey", lw=0.8, ls=":")
+        ax.axvline(protocol.PAPER_TEACHER_MIN[env_id], color="grey", lw=0.8, ls=":")
         ax.set_title(protocol.TASK_LABELS[env_id], fontsize="medium")
         ax.set_xlabel("teacher minutes")
         ax.set_ylim(-5, 105)
@@ -525,7 +518,6 @@ def table(summary: dict[str, Any]) -> str:
 __all__ = [
     "ARMS",
     "COACHING_SEEDS_FROM",
-    "PAPER_TEACHER_MIN",
     "Point",
     "Settings",
     "StudyJob",

@@ -31,10 +31,13 @@ PAPER_TABLE1 = {
 }
 
 
+# The paper's minutes of demonstration per task (Sect. 4.1; Task 4: Tasks 1-3's and its own
+# 2-minute demonstration of the whole task).
+PAPER_TEACHER_MIN = {LOAD: 2.6, CORRIDOR: 8.7, UNLOAD: 4.6, DELIVERY: 2.6 + 8.7 + 4.6 + 2.0}
 PAPER_DEMONSTRATIONS = {
-    LOAD: "7 demos, ~2.6 min",
-    CORRIDOR: "~8.7 min",
-    UNLOAD: "9 demos, ~4.6 min",
+    LOAD: f"7 demos, ~{PAPER_TEACHER_MIN[LOAD]} min",
+    CORRIDOR: f"~{PAPER_TEACHER_MIN[CORRIDOR]} min",
+    UNLOAD: f"9 demos, ~{PAPER_TEACHER_MIN[UNLOAD]} min",
     DELIVERY: "Tasks 1-3 + one 2-min demo",
 }
 
