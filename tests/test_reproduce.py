@@ -111,7 +111,7 @@ def test_every_agent_and_task_is_pooled_over_the_sets_on_test_layouts(quick_run)
 
 def test_the_agents_learn_with_the_runs_encoder(quick_run):
     from psl_gym.agents import PSLAgent
-    from psl_gym.experiments.reproduce import TrainingOptions
+    from psl_gym.experiments.reproduce_sections import TrainingOptions
 
     _, out = quick_run
     agent = PSLAgent.load(out / "load.agent.json.gz")

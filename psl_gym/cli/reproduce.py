@@ -14,7 +14,8 @@ import argparse
 
 from psl_gym.cli.common import CommandError, user_errors
 from psl_gym.experiments.protocol import MAX_RUN_SEED, PAPER_SCALE, QUICK_SCALE
-from psl_gym.experiments.reproduce import TrainingOptions, reproduce
+from psl_gym.experiments.reproduce import reproduce
+from psl_gym.experiments.reproduce_sections import TrainingOptions
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
