@@ -15,6 +15,7 @@ from psl_gym.agents.contexts import (
     duration_bin,
     travel,
 )
+from psl_gym.agents.encoding import EventEncoder
 from psl_gym.agents.familiarity import forward_score
 from psl_gym.agents.loading import load_agent
 from psl_gym.agents.psl_agent import PSLAgent, demonstration_events
@@ -163,6 +164,9 @@ def test_bad_options_are_refused():
         toy_agent(surprise=0.5)
     with pytest.raises(ValueError, match="cannot name a context"):
         ContextAgent.fit({UPPER_START: [drive(3)]})
+    other = PSLAgent(encoder=EventEncoder(hysteresis=0))  # contexts share one encoder
+    with pytest.raises(ValueError, match="one encoder"):
+        ContextAgent({"a": PSLAgent(), "b": other})
 
 
 def test_psl_match_says_how_long_a_body_the_prediction_came_from():

@@ -192,6 +192,8 @@ class ContextAgent:
         self.upper = upper
         self.start = start
         self.encoder = encoder or self.agents[0].encoder
+        if any(agent.encoder != self.encoder for agent in self.agents):
+            raise ValueError("every context must encode events as the agent does (one encoder)")
         self.max_speed = check_max_speed(max_speed)
         self.env_ids = list(env_ids)
         self.observation_space = observation_space
@@ -409,13 +411,14 @@ class ContextAgent:
 
     def act(self, memory: ContextMemory, observation: Any) -> tuple[ActionEvent, ContextMemory]:
         """One stage for one env: recognize the context, let its library choose the action."""
+        levels = None
         if len(self.agents) > 1:
             levels = self.encoder.observation_event(observation, memory.inner.levels)
             memory = self.step(memory, levels)
         elif not memory.started:
             memory = self.step(memory, ())
         agent = self.agents[memory.active]
-        action, inner = agent.act(memory.inner, observation)
+        action, inner = agent.act(memory.inner, observation, levels)
         events = memory.events
         if len(self.agents) > 1:
             events = (*events, inner.levels, action)[-self._cap :]

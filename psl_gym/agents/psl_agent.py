@@ -296,9 +296,16 @@ class PSLAgent:
 
     # ------------------------------------------------------------------ acting
 
-    def act(self, memory: EnvMemory, observation: Any) -> tuple[ActionEvent, EnvMemory]:
-        """One stage for one env: the native speeds to send and the updated memory."""
-        levels = self.encoder.observation_event(observation, memory.levels)
+    def act(
+        self, memory: EnvMemory, observation: Any, levels: ObservationEvent | None = None
+    ) -> tuple[ActionEvent, EnvMemory]:
+        """One stage for one env: the native speeds to send and the updated memory.
+
+        ``levels``: the observation as this agent's encoder encodes it after ``memory``, where
+        the caller has it already (a two-layer agent encodes once for all its contexts).
+        """
+        if levels is None:
+            levels = self.encoder.observation_event(observation, memory.levels)
         familiarity = self.familiarity_after(memory, levels)
         no_match = memory.no_match
         history = (*memory.history, levels)[-self._history_cap :]
