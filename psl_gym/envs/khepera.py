@@ -87,6 +87,8 @@ def _clipped_reals(values: np.ndarray, action: object) -> np.ndarray:
 
 def _clipped(value: numbers.Real) -> float:
     """A real number clipped to [-1, 1] before it becomes a float (which a huge int cannot)."""
+    if isinstance(value, np.generic):  # numpy's abs of its most negative int overflows
+        value = value.item()
     if value != value or abs(value) == math.inf:  # NaN or inf, of any real type
         return float(value)
     return float(min(1, max(-1, value)))

@@ -13,7 +13,7 @@ from fractions import Fraction
 import gymnasium as gym
 import numpy as np
 from fuzzing import fuzz_settings, outcome
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -137,6 +137,8 @@ def expected_command(action, max_speed):
 
 @fuzz_settings()
 @given(env_id=st.sampled_from(SIM_IDS), max_speed=st.sampled_from([1, 20, 127]), action=actions)
+# an int beyond 64 bits makes an object array, whose int64 minimum numpy's abs overflowed on
+@example(env_id=SIM_IDS[0], max_speed=1, action=[-(2**63) - 1, np.int64(-(2**63))])
 def test_fuzz_hostile_actions_give_the_manuals_step_or_a_value_error(env_id, max_speed, action):
     env = gym.make(env_id, max_speed=max_speed).unwrapped
     env.reset(seed=0)
