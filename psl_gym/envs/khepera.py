@@ -52,6 +52,11 @@ def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
     values are clipped to [-1, 1]. Strings, complex numbers, bools, other objects, NaN, inf or a
     wrong shape raise ``ValueError``.
     """
+    if isinstance(action, list | tuple) and any(isinstance(v, bool | np.bool_) for v in action):
+        # numpy would make (0.5, False) two floats, but keep a bool beside a huge int
+        raise ValueError(
+            f"action must be two real numbers (ints or floats), got bools: {_shown(action)}"
+        )
     try:
         values = np.asarray(action)
     except (TypeError, ValueError, OverflowError) as exc:

@@ -115,7 +115,7 @@ def is_finite(value):
 
 def expected_command(action, max_speed):
     """The manual's command for ``action``, or None for a ``ValueError``: two real numbers (ints
-    or floats; an array of bools is not numbers), finite, clipped to [-1, 1], times
+    or floats; bools are not numbers), finite, clipped to [-1, 1], times
     ``max_speed``, rounded half away from zero."""
     if isinstance(action, np.ndarray) and action.dtype != object:
         if action.dtype.kind not in "iuf" or action.shape != (2,):
@@ -123,10 +123,8 @@ def expected_command(action, max_speed):
         values = list(action)
     elif isinstance(action, list | tuple | np.ndarray):
         values = list(action)
-        if len(values) != 2 or not all(is_real(v) for v in values) or all(map(is_bool, values)):
-            return None
-        if isinstance(action, np.ndarray) and any(map(is_bool, values)):
-            return None  # an object array keeps its bools
+        if len(values) != 2 or not all(is_real(v) for v in values) or any(map(is_bool, values)):
+            return None  # a bool is no number, in a list as in an array
     else:
         return None
     if not all(is_finite(v) for v in values):
@@ -139,6 +137,8 @@ def expected_command(action, max_speed):
 @given(env_id=st.sampled_from(SIM_IDS), max_speed=st.sampled_from([1, 20, 127]), action=actions)
 # an int beyond 64 bits makes an object array, whose int64 minimum numpy's abs overflowed on
 @example(env_id=SIM_IDS[0], max_speed=1, action=[-(2**63) - 1, np.int64(-(2**63))])
+@example(env_id=SIM_IDS[0], max_speed=1, action=(-(2**63) - 1, False))  # was refused, while
+@example(env_id=SIM_IDS[0], max_speed=1, action=(0.5, False))  # this one was taken as 0.5, 0
 def test_fuzz_hostile_actions_give_the_manuals_step_or_a_value_error(env_id, max_speed, action):
     env = gym.make(env_id, max_speed=max_speed).unwrapped
     env.reset(seed=0)
