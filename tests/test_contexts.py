@@ -138,6 +138,25 @@ def test_a_damaged_file_is_named(tmp_path):
         ContextAgent.load(tmp_path / "other.json.gz")
 
 
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda d: d.update(start=0.0),  # an index: 0.0 loaded, then failed at the first act
+        lambda d: d["contexts"][0].update(observations_after=[[[10, 10], [[10**30] * 8]]]),
+        lambda d: d["contexts"][0]["library"]["events"].append([5] * 8),  # levels are 0..2
+        lambda d: d.update(env_ids="KheperaLoad-v0"),
+    ],
+)
+def test_a_damaged_field_is_refused_at_load_not_at_the_first_act(tmp_path, damage):
+    path = tmp_path / "contexts.json"
+    toy_agent().save(path)
+    document = json.loads(path.read_text())
+    damage(document)
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="damaged context agent"):
+        ContextAgent.load(path)
+
+
 def test_a_file_asking_for_a_huge_space_is_refused_before_it_is_built(tmp_path):
     path = tmp_path / "contexts.json"
     toy_agent(observation_space=observation_space()).save(path)

@@ -64,7 +64,10 @@ from psl_gym.agents.psl_agent import (
     DEFAULT_FALLBACK,
     EnvMemory,
     PSLAgent,
+    agent_from_json,
     batched_predict,
+    encoder_from_json,
+    env_ids_from_json,
     space_from_json,
     space_to_json,
 )
@@ -187,7 +190,7 @@ class ContextAgent:
             )
         self.contexts = list(contexts)
         self.agents = list(contexts.values())
-        if not 0 <= start < len(self.agents):
+        if type(start) is not int or not 0 <= start < len(self.agents):  # an index, not 0.0
             raise ValueError(f"start context {start} is not one of 0..{len(self.agents) - 1}")
         self.upper = upper
         self.start = start
@@ -497,26 +500,14 @@ class ContextAgent:
         """Read a file written by :meth:`save`; ``FileFormatError`` naming the problem."""
         document = read_json(path, file_format=CONTEXT_FILE_FORMAT, versions={CONTEXT_FILE_VERSION})
         try:
-            encoder = EventEncoder.from_dict(document["encoder"])
+            encoder = encoder_from_json(document["encoder"])
             max_speed = document["max_speed"]
             agents: dict[str, PSLAgent] = {}
             for entry in document["contexts"]:
                 name = entry["name"]
                 if not isinstance(name, str) or name in agents:
                     raise ValueError(f"context names must be distinct strings, got {name!r}")
-                agent = PSLAgent(
-                    PSL.from_dict(entry["library"]),
-                    encoder=encoder,
-                    max_speed=max_speed,
-                    env_ids=entry["env_ids"],
-                    fallback=entry["fallback"],
-                    training=entry["training"],
-                )
-                agent.observations_after = {
-                    (int(action[0]), int(action[1])): {tuple(int(v) for v in e) for e in seen}
-                    for action, seen in entry["observations_after"]
-                }
-                agents[name] = agent
+                agents[name] = agent_from_json(entry, encoder=encoder, max_speed=max_speed)
             upper = None if document["upper"] is None else PSL.from_dict(document["upper"])
             switching = document["switching"]
             return cls(
@@ -525,7 +516,7 @@ class ContextAgent:
                 start=document["start"],
                 encoder=encoder,
                 max_speed=max_speed,
-                env_ids=document["env_ids"],
+                env_ids=env_ids_from_json(document["env_ids"]),
                 observation_space=space_from_json(document["observation_space"]),
                 action_space=space_from_json(document["action_space"]),
                 tau=float(switching["tau"]),

@@ -392,20 +392,13 @@ class PSLAgent:
         """Read a file written by :meth:`save`; raises ``FileFormatError`` naming the problem."""
         document = read_json(path, file_format=AGENT_FILE_FORMAT, versions={1, AGENT_FILE_VERSION})
         try:
-            training = document["training"]
-            if not isinstance(training, dict):
-                raise ValueError(f"'training' must be an object, got {short_repr(training)}")
-            agent = cls(
-                PSL.from_dict(_library_from_json(document["library"])),
-                encoder=_encoder_from_json(document["encoder"]),
+            agent = agent_from_json(
+                document,
+                encoder=encoder_from_json(document["encoder"]),
                 max_speed=document["max_speed"],
-                env_ids=_env_ids_from_json(document["env_ids"]),
                 observation_space=space_from_json(document["observation_space"]),
                 action_space=space_from_json(document["action_space"]),
-                training=training,
-                fallback=_require_string(document["fallback"], "fallback"),
             )
-            agent.observations_after = _observations_after(document.get("observations_after", []))
             help_setting = _require_object(document.get("help", {}), "help")
             threshold = help_setting.get("threshold")
             if threshold is not None and type(threshold) not in (int, float):
@@ -418,6 +411,24 @@ class PSLAgent:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
         return agent
+
+
+def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
+    """The agent of a file's entry (its library, env ids, training, fallback and
+    ``observations_after``, each checked), with ``settings`` (encoder, max_speed, spaces) given
+    by the file around it; ``ValueError``/``KeyError``/``TypeError`` naming what is wrong."""
+    training = entry["training"]
+    if not isinstance(training, dict):
+        raise ValueError(f"'training' must be an object, got {short_repr(training)}")
+    agent = PSLAgent(
+        PSL.from_dict(_library_from_json(entry["library"])),
+        env_ids=env_ids_from_json(entry["env_ids"]),
+        training=training,
+        fallback=_require_string(entry["fallback"], "fallback"),
+        **settings,
+    )
+    agent.observations_after = _observations_after(entry.get("observations_after", []))
+    return agent
 
 
 def demonstration_events(demos: Any, encoder: EventEncoder | None = None) -> list[list[Event]]:
@@ -495,7 +506,7 @@ def _require_string(value: Any, name: str) -> str:
     return value
 
 
-def _encoder_from_json(data: Any) -> EventEncoder:
+def encoder_from_json(data: Any) -> EventEncoder:
     """The encoder of a file; its thresholds must be numbers (``EventEncoder`` checks them)."""
     _require_object(data, "encoder")
     for key in ("medium_threshold", "close_threshold", "hysteresis"):
@@ -505,7 +516,7 @@ def _encoder_from_json(data: Any) -> EventEncoder:
     return EventEncoder.from_dict(data)
 
 
-def _env_ids_from_json(value: Any) -> list[str]:
+def env_ids_from_json(value: Any) -> list[str]:
     if not isinstance(value, list) or not all(isinstance(env_id, str) for env_id in value):
         raise ValueError(f"'env_ids' must be a list of strings, got {short_repr(value)}")
     return value

@@ -1,5 +1,5 @@
-"""Fuzz the files psl-gym loads: damaged and hostile agent, learner, baseline, dataset metadata and
-sequence files.
+"""Fuzz the files psl-gym loads: damaged and hostile agent (PSL, two-layer, baseline), learner,
+dataset metadata and sequence files.
 
 Each case starts from a good file and mutates it: truncation, byte flips, a field of the wrong
 type, deep nesting, numbers too long or too big, gzip (damaged, or a bomb past a limit set low
@@ -183,6 +183,37 @@ def test_fuzz_agent_files(tmp_path, low_limit, data):
     if agent is not None:  # a valid agent drives
         action, _ = agent.predict(np.zeros(8, dtype=np.float32), deterministic=True)
         assert action_space().contains(np.asarray(action, dtype=np.float32))
+
+
+# ------------------------------------------------------------------ two-layer agent files
+
+
+@functools.cache
+def good_context_document() -> dict:
+    import tempfile
+
+    from psl_gym.agents.contexts import ContextAgent
+
+    waiting = [(0,) * 8, (0, 0), (0,) * 8, (0, 0), (0,) * 8]
+    agent = ContextAgent.fit(
+        {"drive": [EVENTS], "wait": [waiting]},
+        [EVENTS + waiting[1:]],
+        observation_space=observation_space(),
+        action_space=action_space(),
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        return good_document(agent.save, Path(folder))
+
+
+@fuzz_settings()
+@given(data=st.data())
+def test_fuzz_context_agent_files_through_load_agent(tmp_path, low_limit, data):
+    kind, content = data.draw(mutated(good_context_document()))
+    agent = load_case("files-contexts", load_agent, tmp_path / "two.json", content, tmp_path)
+    if agent is not None:  # a valid agent drives
+        action, state = agent.predict(np.zeros(8, dtype=np.float32), deterministic=True)
+        assert action_space().contains(np.asarray(action, dtype=np.float32))
+        agent.predict(np.full(8, 600.0, dtype=np.float32), state, deterministic=True)
 
 
 # ------------------------------------------------------------------ learner files
