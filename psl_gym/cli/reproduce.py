@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 
+from psl_gym.agents.psl_agent import CRITERIA, FALLBACKS
 from psl_gym.cli.common import CommandError, user_errors
 from psl_gym.experiments.protocol import MAX_RUN_SEED, PAPER_SCALE, QUICK_SCALE
 from psl_gym.experiments.reproduce import reproduce
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     defaults = TrainingOptions()
     psl.add_argument(
         "--criterion",
-        choices=["events", "actions"],
+        choices=CRITERIA,
         default=defaults.criterion,
         help="what --target-accuracy counts: all events (the paper) or action events only",
     )
@@ -56,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     psl.add_argument(
         "--fallback",
-        choices=["repeat", "stop", "nearest"],
+        choices=FALLBACKS,
         default=defaults.fallback,
         help="what the agent does where no hypothesis matches (see psl_gym.agents.psl_agent)",
     )

@@ -20,7 +20,7 @@ from psl_gym.agents.encoding import (
     DEFAULT_MEDIUM_THRESHOLD,
     EventEncoder,
 )
-from psl_gym.agents.psl_agent import DEFAULT_FALLBACK, FALLBACKS
+from psl_gym.agents.psl_agent import CRITERIA, DEFAULT_FALLBACK, FALLBACKS
 from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
 from psl_gym.errors import InputError
 from psl_gym.experiments import training
@@ -82,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     psl.add_argument("--max-length", type=int, default=None, metavar="N", help="longest body")
     psl.add_argument(
         "--criterion",
-        choices=["events", "actions"],
+        choices=CRITERIA,
         default="events",
         help="what --target-accuracy counts: all events (the paper) or action events only",
     )
