@@ -363,16 +363,18 @@ def run_jobs(
     return [done[i] for i in sorted(done)], interrupt
 
 
+def episode_limit(env_id: str) -> int:
+    """The most stages an episode of ``env_id`` takes (its registered time limit)."""
+    from gymnasium import registry
+
+    return registry[env_id].max_episode_steps or 1
+
+
 def expected_cost(job: Job) -> int:
     """A job's stages at most (rollouts and demonstrations at their time limits): longest jobs
     start first, so no worker is left with a long one at the end."""
-    from gymnasium import registry
-
-    def limit(env_id: str) -> int:
-        return registry[env_id].max_episode_steps or 1
-
-    demos = sum(len(seeds) * limit(env_id) for env_id, seeds in job.demonstration_seeds)
-    return len(job.layout_seeds) * limit(job.env_id) + demos
+    demos = sum(len(seeds) * episode_limit(env_id) for env_id, seeds in job.demonstration_seeds)
+    return len(job.layout_seeds) * episode_limit(job.env_id) + demos
 
 
 def _run_in_processes(
@@ -481,6 +483,7 @@ __all__ = [
     "JobResult",
     "benchmark",
     "check_agent",
+    "episode_limit",
     "episodes_of",
     "plan",
     "run_job",

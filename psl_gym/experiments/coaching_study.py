@@ -240,7 +240,9 @@ def _run_study_job(job: StudyJob) -> StudyResult:
                     max_takeover_s=job.settings.max_takeover_s,
                 )
                 tally.driven_s += episode.teacher_stages * STAGE_DURATION_S
-                tally.watched_s += len(episode.recorder) * STAGE_DURATION_S
+                # the teacher-gated teacher watches every stage; the robot-gated one is called
+                watched = len(episode.recorder) if arm == TEACHER_GATED else episode.teacher_stages
+                tally.watched_s += watched * STAGE_DURATION_S
                 tally.takeovers += len(episode.takeovers)
                 tally.asked += sum(t.reason == AGENT for t in episode.takeovers)
                 tally.coached_successes += episode.success
@@ -255,10 +257,6 @@ def _run_study_job(job: StudyJob) -> StudyResult:
                         takeover_phases=dict(tally.takeover_phases),
                         outcomes=play(env, agent, job.layout_seeds),
                     )
-                    if arm == ROBOT_GATED:
-                        point.watched_s = (
-                            point.driven_s
-                        )  # it is called; its step-ins: takeovers - asked
                     points.append(point)
         budgets = [p.teacher_s for p in points if p.arm == ROBOT_GATED and p.index > 0]
         if job.paper_point:
@@ -283,9 +281,7 @@ def _run_study_job(job: StudyJob) -> StudyResult:
 
 def expected_cost(job: StudyJob) -> int:
     """A job's stages at most: its rollouts at every point and its coaching episodes."""
-    from gymnasium import registry
-
-    limit = registry[job.env_id].max_episode_steps or 1
+    limit = benchmark.episode_limit(job.env_id)
     plays = 1 + 3 * len(job.episodes) + job.paper_point
     return limit * (plays * len(job.layout_seeds) + 2 * job.episodes[-1])
 
