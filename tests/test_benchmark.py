@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from psl_gym.agents.encoding import EventEncoder
 from psl_gym.cli import main
 from psl_gym.errors import InputError, Terminated
 from psl_gym.experiments import benchmark as bench
@@ -80,6 +81,20 @@ def test_bad_plans_are_clear_errors(kwargs, message):
     env_ids, agents = arguments.pop("env_ids"), arguments.pop("agents")
     with pytest.raises(InputError, match=message):
         bench.plan(env_ids, agents, **arguments)
+
+
+def test_the_psl_trainer_takes_the_encoders_fields():
+    """A development sweep measures an encoder exactly as the benchmark trains with it."""
+    (job,) = bench.plan([protocol.LOAD], ["psl"], sets=1, rollouts=1)
+    demos = bench.demonstrations(
+        [(protocol.LOAD, dict(job.demonstration_seeds)[protocol.LOAD][:1])]
+    )
+    fields = {"medium_threshold": 170.0, "close_threshold": 400.0}
+    agent = bench.TRAINED_AGENTS["psl"](demos, encoder=fields, max_passes=2)
+    assert agent.encoder == EventEncoder(**fields) and agent.training["passes"] <= 2
+    assert bench.TRAINED_AGENTS["psl"](demos, max_passes=1).encoder == EventEncoder()
+    with pytest.raises(ValueError, match="thresholds"):
+        bench.TRAINED_AGENTS["psl"](demos, encoder={"medium_threshold": 600.0})
 
 
 @pytest.fixture(scope="module")

@@ -54,12 +54,15 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
 
 
 def _psl_trainer(fallback: str) -> Callable[..., Any]:
-    def train(demos: Demonstrations, hysteresis: float | None = None, **options: Any) -> Any:
+    def train(
+        demos: Demonstrations, encoder: dict[str, float] | None = None, **options: Any
+    ) -> Any:
+        """``encoder``: the EventEncoder's fields that differ from its defaults."""
         from psl_gym.agents.encoding import EventEncoder
         from psl_gym.experiments.training import fit_psl
 
-        encoder = None if hysteresis is None else EventEncoder(hysteresis=hysteresis)
-        return fit_psl(demos, fallback=fallback, encoder=encoder, **options)
+        events = None if encoder is None else EventEncoder(**encoder)
+        return fit_psl(demos, fallback=fallback, encoder=events, **options)
 
     return train
 

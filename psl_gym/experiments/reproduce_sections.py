@@ -65,7 +65,7 @@ class TrainingOptions:
             "criterion": self.criterion,
             "target_accuracy": self.target_accuracy,
             "max_passes": self.max_passes,
-            "hysteresis": self.hysteresis,
+            "encoder": {"hysteresis": self.hysteresis},
         }
 
 

@@ -1,0 +1,68 @@
+"""Development figures of the PSL agent under the benchmark's protocol (development layouts;
+``--layouts test`` only for final figures, on which nothing is chosen).
+
+Every ``--encoder`` and ``--option`` is passed to the benchmark's PSL trainer, so a variant is
+measured exactly as the benchmark would measure it, on the same demonstration sets:
+
+    PYTHONPATH=. python3 scripts/psl_dev.py --sets 2 --rollouts 20 \
+        --encoder medium_threshold=170 --encoder close_threshold=400
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from psl_gym.experiments import benchmark, protocol
+
+
+def parse_pair(text: str) -> tuple[str, float | str]:
+    name, _, value = text.partition("=")
+    try:
+        return name, float(value)
+    except ValueError:
+        return name, value
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", default=list(protocol.TASKS[:3]))
+    parser.add_argument("--agent", default="psl")
+    parser.add_argument("--sets", type=int, default=2)
+    parser.add_argument("--rollouts", type=int, default=20)
+    parser.add_argument("--layouts", choices=("development", "test"), default="development")
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--encoder", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
+    args = parser.parse_args()
+    options = dict(parse_pair(text) for text in args.option)
+    if args.encoder:
+        options["encoder"] = dict(parse_pair(text) for text in args.encoder)
+    jobs = benchmark.plan(
+        args.tasks,
+        [args.agent],
+        sets=args.sets,
+        rollouts=args.rollouts,
+        layouts=args.layouts,
+        options={args.agent: options},
+    )
+    results, _ = benchmark.run_jobs(jobs, workers=args.workers)
+    for row in benchmark.summarize(results):
+        print(
+            json.dumps(
+                {
+                    "task": row["env_id"],
+                    "options": options,
+                    "success": round(row["success_rate"], 3),
+                    "clean": round(row["clean_success_rate"], 3),
+                    "clean_by_set": [round(v, 2) for v in row["clean_by_set"]],
+                    "stuck": round(row["stuck_rate"], 3),
+                    "contact_per_min": round(row["contact_per_min"], 1),
+                    "fallback": row["fallback_rate"] and round(row["fallback_rate"], 3),
+                }
+            )
+        )
+
+
+if __name__ == "__main__":
+    main()
