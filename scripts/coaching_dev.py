@@ -33,6 +33,12 @@ def main() -> None:
     parser.add_argument(
         "--max-takeover", type=float, default=coaching_study.Settings.max_takeover_s
     )
+    parser.add_argument(
+        "--foresight",
+        type=float,
+        default=coaching_study.Settings.foresight_s,
+        help="seconds the coach looks ahead for a crash (0: it steps in once the robot scrapes)",
+    )
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", default="coaching-dev")
     args = parser.parse_args()
@@ -46,7 +52,9 @@ def main() -> None:
             coaching_rollouts=args.rollouts,
         ),
         layouts=args.layouts,
-        settings=coaching_study.Settings(args.help_threshold, args.margin, args.max_takeover),
+        settings=coaching_study.Settings(
+            args.help_threshold, args.margin, args.max_takeover, args.foresight
+        ),
         workers=args.workers,
     )
     print(coaching_study.table(summary))

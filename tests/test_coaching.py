@@ -15,6 +15,7 @@ from psl_gym.agents.teachers import make_teacher
 from psl_gym.cli import main
 from psl_gym.data.datasets import load_dataset
 from psl_gym.data.episodes import DeferredInterrupts, run_episode
+from psl_gym.envs.commands import COMMANDS
 from psl_gym.envs.registration import make_env
 from psl_gym.errors import FileFormatError, InputError
 from psl_gym.experiments import coaching
@@ -307,3 +308,39 @@ def test_a_takeover_continues_the_teachers_plan_from_what_it_watched(env_id):
         stages += 1
     env.close()
     assert info["is_success"] and stages < 150
+
+
+def first_step_in_and_contact(foresight_s: float) -> tuple[int | None, int | None]:
+    """Drive Task 2's robot into the right wall on "turn right" (then "forward"), the coach
+    watching: the first stage it wants control and the first stage in wall contact."""
+    env = make_env("KheperaCorridor-v0")
+    coach = ScriptedCoach(env, deterministic=True, foresight_s=foresight_s)
+    observation, info = env.reset(seed=500_000)
+    coach.begin_episode()
+    assert not coach.teacher.heading_for_wall(1.0, 5.0)  # nothing seen yet
+    wants = contact = None
+    for stage in range(60):
+        if wants is None and coach.wants_control(info):
+            wants = stage
+        action = np.array(COMMANDS["turn right" if stage < 6 else "forward"], np.float32)
+        coach.watch(observation, action)
+        observation, _, terminated, truncated, info = env.step(action)
+        if contact is None and info["collision"]:
+            contact = stage
+        if wants is not None and contact is not None:
+            break
+    env.close()
+    return wants, contact
+
+
+def test_with_foresight_the_coach_steps_in_before_the_crash_and_without_it_after():
+    wants, contact = first_step_in_and_contact(0.5)
+    assert contact is not None and wants is not None and wants <= contact
+    late, contact_again = first_step_in_and_contact(0.0)
+    assert contact_again == contact and late >= contact + 4  # 0.5 s of scraping
+
+
+@pytest.mark.parametrize("foresight_s", [-1.0, float("nan"), float("inf")])
+def test_a_bad_foresight_is_a_clear_error(foresight_s):
+    with pytest.raises(ValueError, match="foresight"):
+        ScriptedCoach(make_env("KheperaCorridor-v0"), foresight_s=foresight_s)

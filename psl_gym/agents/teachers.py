@@ -73,7 +73,7 @@ import numpy as np
 
 from psl_gym.envs.commands import COMMANDS  # the keyboard's command set: the one definition
 from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds
-from psl_gym.envs.world.geometry import angle_difference, wrap_angle
+from psl_gym.envs.world.geometry import angle_difference, circle_clear, wrap_angle
 from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM, DifferentialDrive
 
@@ -258,6 +258,17 @@ class Teacher:
         self.predict(observation, deterministic=True)
         with contextlib.suppress(ValueError):
             self.command = self.commands[-1] = command_name(action, self.base.max_speed)
+
+    def heading_for_wall(self, seconds: float, margin_mm: float) -> bool:
+        """Whether, as it sees the robot (a reaction time late, its keys since included), the
+        robot would come within ``margin_mm`` of a wall in ``seconds`` on its present key: a
+        person watching sees a crash coming. False before the episode's first stage."""
+        if self._world is None or self._world is not self.base.world or not self.commands:
+            return False
+        ahead = [self.commands[-1]] * _stages(seconds)
+        x, y, _ = self._expected(self.pose, self.wheels, ahead)[0]
+        walls = self._world.layout.walls
+        return not circle_clear((x, y), ROBOT_RADIUS_MM + margin_mm, walls)
 
     # ------------------------------------------------------------------ perception and timing
 

@@ -18,7 +18,9 @@ The teachers:
   stage and follows its plan as the robot goes (``Teacher.watch``), so a takeover continues
   from what it saw (the hands' work and the unloads so far), never afresh; it steps in by
   itself when it sees the robot against a wall for ``OFF_COURSE_S`` or standing still for
-  ``TEACHER_STUCK_S``.
+  ``TEACHER_STUCK_S``. With ``foresight_s`` it also steps in before a crash: where the robot,
+  on its present key, would come within ``WALL_MARGIN_MM`` of a wall that soon (off by
+  default: 0.5 s of foresight gave no gain on development layouts, ``docs/experiments.md``).
 - :class:`KeyboardCoach`: a person at the keyboard (a pygame window). Holding ``TAKEOVER_KEY``
   (tab) takes over, the command keys of :mod:`psl_gym.envs.commands` drive, releasing tab hands
   back; escape ends the session. The caption shows who drives and the agent's familiarity.
@@ -58,6 +60,7 @@ MIN_TAKEOVER_S = 1.0  # a takeover lasts at least this long (no handing back and
 DEFAULT_MAX_TAKEOVER_S = 10.0  # then the teacher hands back whatever the familiarity
 OFF_COURSE_S = 0.5  # the scripted teacher steps in when the robot scrapes a wall this long ...
 TEACHER_STUCK_S = 5.0  # ... or stands still this long (the tasks' waits are shorter)
+WALL_MARGIN_MM = 5.0  # with foresight: it steps in where the robot would come this near a wall
 TAKEOVER_KEY = "tab"
 AGENT, TEACHER = "agent", "teacher"
 
@@ -71,7 +74,7 @@ class ScriptedCoach:
 
     name = "teacher"
 
-    def __init__(self, env: Any, *, deterministic: bool = False) -> None:
+    def __init__(self, env: Any, *, deterministic: bool = False, foresight_s: float = 0.0) -> None:
         from psl_gym.agents.teachers import make_teacher
 
         try:
@@ -79,6 +82,9 @@ class ScriptedCoach:
         except ValueError as exc:  # not one of the simulated Khepera tasks
             raise InputError(str(exc)) from None
         self.deterministic = deterministic
+        if not 0.0 <= foresight_s < float("inf"):  # also refuses NaN
+            raise ValueError(f"foresight_s must be finite and >= 0, got {foresight_s!r}")
+        self.foresight_s = float(foresight_s)  # 0: it steps in only once the robot scrapes
         self.quit = False
         self.begin_episode()
 
@@ -95,6 +101,8 @@ class ScriptedCoach:
         if "pose" not in info:
             return False
         self.scraping = self.scraping + 1 if info.get("collision") else 0
+        if self.foresight_s and self.teacher.heading_for_wall(self.foresight_s, WALL_MARGIN_MM):
+            return True
         return self.scraping >= _stages(OFF_COURSE_S) or self.stuck.update(info)
 
     def take_over(self) -> None:

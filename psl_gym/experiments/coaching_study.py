@@ -59,6 +59,7 @@ class Settings:
     help_threshold: float = DEFAULT_HELP_THRESHOLD  # robot-gated: it asks below this
     hand_back_margin: float = HAND_BACK_MARGIN  # the teacher hands back this far above it
     max_takeover_s: float = DEFAULT_MAX_TAKEOVER_S
+    foresight_s: float = 0.0  # > 0: the coach also steps in where it sees a crash coming
 
     @property
     def hand_back_above(self) -> float:
@@ -228,7 +229,7 @@ def _run_study_job(job: StudyJob) -> StudyResult:
         for arm in (ROBOT_GATED, TEACHER_GATED):
             agent = fit_psl(start)
             agent.set_help(job.settings.help_threshold if arm == ROBOT_GATED else None)
-            coach = ScriptedCoach(env)
+            coach = ScriptedCoach(env, foresight_s=job.settings.foresight_s)
             tally = Point(arm, 0, START_DEMONSTRATIONS, 0, start_s)
             for played, seed in enumerate(coaching_seeds, start=1):
                 episode = coach_episode(
