@@ -16,12 +16,15 @@ import json
 from psl_gym.experiments import benchmark, protocol
 
 
-def parse_pair(text: str) -> tuple[str, float | str]:
+def parse_pair(text: str) -> tuple[str, int | float | str]:
+    """``NAME=VALUE``: an int where it is one (``max_length=8``), else a float, else a word."""
     name, _, value = text.partition("=")
-    try:
-        return name, float(value)
-    except ValueError:
-        return name, value
+    for kind in (int, float):
+        try:
+            return name, kind(value)
+        except ValueError:
+            pass
+    return name, value
 
 
 def main() -> None:
