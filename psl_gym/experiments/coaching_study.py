@@ -491,11 +491,11 @@ def plot(summary: dict[str, Any], path: str | Path) -> None:
 
 
 def table(summary: dict[str, Any]) -> str:
-    """The points as a markdown table."""
+    """The points as a markdown table (success: the task completed, wall contact or not)."""
     lines = [
         "| Task | Arm | Demos + coaching episodes | Teacher min | Takeovers (asked) | "
-        "Driven s | Watched s | Clean success [95 % CI] |",
-        "|---|---|---|---|---|---|---|---|",
+        "Driven s | Watched s | Clean success [95 % CI] | Success |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["points"]:
         if r["arm"] != DEMONSTRATIONS and r["index"] == 0:
@@ -507,7 +507,7 @@ def table(summary: dict[str, Any]) -> str:
             + (f"{r['takeovers']:.1f} ({r['asked']:.1f}) | " if coached else "- | ")
             + (f"{r['driven_s']:.0f} | {r['watched_s']:.0f} | " if coached else "- | - | ")
             + f"{100 * r['clean_success_rate']:.0f} % [{100 * r['clean_ci95'][0]:.0f}, "
-            f"{100 * r['clean_ci95'][1]:.0f}] |"
+            f"{100 * r['clean_ci95'][1]:.0f}] | {100 * r['success_rate']:.0f} % |"
         )
     return "\n".join(lines)
 
