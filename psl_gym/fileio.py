@@ -308,6 +308,14 @@ def read_json(
                 path, f"not a psl-gym {file_format} file: {exc.problem}"
             ) from None
         raise
+    return check_document(document, path, file_format=file_format, versions=versions)
+
+
+def check_document(
+    document: Any, path: str | os.PathLike, *, file_format: str, versions: Collection[int]
+) -> dict[str, Any]:
+    """``document`` (a file's JSON value, read already) if it is of ``file_format`` in one of
+    ``versions``; :class:`FileFormatError` naming ``path`` and the problem otherwise."""
     if not isinstance(document, dict) or "format" not in document:
         raise FileFormatError(path, f"not a psl-gym {file_format} file: no 'format' field")
     if document["format"] != file_format:

@@ -125,6 +125,26 @@ def test_save_and_load_keep_every_answer(tmp_path, name):
         assert np.array_equal(a, b) and state_a[0].active == state_b[0].active
 
 
+def test_load_agent_reads_a_file_once_whichever_agent_it_holds(tmp_path, monkeypatch):
+    from psl_gym import fileio
+
+    reads = []
+    read_bytes = fileio.read_bytes
+    monkeypatch.setattr(
+        fileio, "read_bytes", lambda path, **kw: reads.append(path) or read_bytes(path, **kw)
+    )
+    toy_agent().save(tmp_path / "two.json")
+    toy_agent().agents[0].save(tmp_path / "one.json")
+    assert isinstance(load_agent(tmp_path / "two.json"), ContextAgent)
+    assert isinstance(load_agent(tmp_path / "one.json"), PSLAgent)
+    assert len(reads) == 2
+    document = json.loads((tmp_path / "one.json").read_text())
+    (tmp_path / "one.json").write_text(json.dumps({**document, "version": 99}))
+    with pytest.raises(FileFormatError, match="version 99 is not supported") as error:
+        load_agent(tmp_path / "one.json")
+    assert "baseline" not in str(error.value)  # a PSL agent's file, though a bad one
+
+
 def test_a_damaged_file_is_named(tmp_path):
     path = tmp_path / "contexts.json"
     toy_agent().save(path)

@@ -51,7 +51,7 @@ from psl_gym.envs.khepera import (
 )
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
-from psl_gym.fileio import read_json, write_json_atomic
+from psl_gym.fileio import check_document, read_json, write_json_atomic
 
 BASELINE_FILE_FORMAT = "psl-baseline"
 BASELINE_FILE_VERSION = 2  # 2: tensors as a safetensors blob; 1: lists of numbers
@@ -244,10 +244,16 @@ class BaselineAgent:
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> BaselineAgent:
-        """Read a file written by :meth:`save`; raises ``FileFormatError`` naming the problem."""
-        document = read_json(
-            path, file_format=BASELINE_FILE_FORMAT, versions={1, BASELINE_FILE_VERSION}
+    def load(cls, path: str | os.PathLike, document: Any = None) -> BaselineAgent:
+        """Read a file written by :meth:`save`; raises ``FileFormatError`` naming the problem.
+
+        ``document``: the file's JSON value where the caller has read it already.
+        """
+        versions = {1, BASELINE_FILE_VERSION}
+        if document is None:
+            document = read_json(path, file_format=BASELINE_FILE_FORMAT, versions=versions)
+        document = check_document(
+            document, path, file_format=BASELINE_FILE_FORMAT, versions=versions
         )
         try:
             require_sb3()
@@ -361,9 +367,9 @@ def make_policy_network(
     return ActorCriticPolicy(features.space(), actions, lambda _: 0.0, net_arch=net_arch)
 
 
-def load_baseline(path: str | os.PathLike) -> BaselineAgent:
+def load_baseline(path: str | os.PathLike, document: Any = None) -> BaselineAgent:
     """The loader ``psl_gym.agents.load_agent`` uses for files that are not PSL agents."""
-    return BaselineAgent.load(path)
+    return BaselineAgent.load(path, document)
 
 
 # ------------------------------------------------------------------ the comparison

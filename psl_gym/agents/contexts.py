@@ -73,7 +73,7 @@ from psl_gym.agents.psl_agent import (
 )
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError
-from psl_gym.fileio import read_json, write_json_atomic
+from psl_gym.fileio import check_document, read_json, write_json_atomic
 from psl_gym.learners import PSL
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
@@ -496,9 +496,17 @@ class ContextAgent:
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> ContextAgent:
-        """Read a file written by :meth:`save`; ``FileFormatError`` naming the problem."""
-        document = read_json(path, file_format=CONTEXT_FILE_FORMAT, versions={CONTEXT_FILE_VERSION})
+    def load(cls, path: str | os.PathLike, document: Any = None) -> ContextAgent:
+        """Read a file written by :meth:`save`; ``FileFormatError`` naming the problem.
+
+        ``document``: the file's JSON value where the caller has read it already.
+        """
+        versions = {CONTEXT_FILE_VERSION}
+        if document is None:
+            document = read_json(path, file_format=CONTEXT_FILE_FORMAT, versions=versions)
+        document = check_document(
+            document, path, file_format=CONTEXT_FILE_FORMAT, versions=versions
+        )
         try:
             encoder = encoder_from_json(document["encoder"])
             max_speed = document["max_speed"]
@@ -538,13 +546,4 @@ def _optional_float(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-def is_context_agent_file(path: str | os.PathLike) -> bool:
-    """Whether ``path`` is a context agent's file (of any version)."""
-    try:
-        read_json(path, file_format=CONTEXT_FILE_FORMAT, versions=range(1, 1000))
-    except FileFormatError:
-        return False
-    return True
-
-
-__all__ = ["ContextAgent", "ContextMemory", "is_context_agent_file"]
+__all__ = ["CONTEXT_FILE_FORMAT", "ContextAgent", "ContextMemory"]

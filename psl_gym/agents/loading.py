@@ -14,9 +14,11 @@ import os
 from pathlib import Path
 from typing import Any
 
-from psl_gym.agents.psl_agent import PSLAgent
+from psl_gym.agents.contexts import CONTEXT_FILE_FORMAT, ContextAgent
+from psl_gym.agents.psl_agent import AGENT_FILE_FORMAT, PSLAgent
 from psl_gym.envs.registration import ENV_SPECS, make_env
 from psl_gym.errors import FileFormatError, InputError
+from psl_gym.fileio import load_json
 
 TEACHER = "teacher"
 REAL_ROBOT_ENV_ID = "KheperaSerial-v0"
@@ -25,25 +27,30 @@ SIMULATED_ENV_IDS = frozenset(env_id for env_id, *_ in ENV_SPECS if env_id != RE
 
 def load_agent(path: str | os.PathLike) -> Any:
     """Load a policy file: a PSL agent, a context agent (``psl_gym.agents.contexts``), else a
-    baseline (``psl_gym.agents.baseline``).
+    baseline (``psl_gym.agents.baseline``). A JSON file is read once, whichever it is.
 
     Raises ``FileFormatError`` naming the file when it is neither.
     """
     try:
-        return PSLAgent.load(path)
-    except FileFormatError as psl_error:
+        document = load_json(path)
+    except FileFormatError:
         if not Path(path).is_file():
             raise
-        from psl_gym.agents.contexts import ContextAgent, is_context_agent_file
-
-        if is_context_agent_file(path):
-            return ContextAgent.load(path)
+        document = None  # no JSON: the PSL reader says why, a baseline loader may take it
+    format_name = document.get("format") if isinstance(document, dict) else None
+    if format_name == CONTEXT_FILE_FORMAT:
+        return ContextAgent.load(path, document)
+    try:
+        return PSLAgent.load(path, document)
+    except FileFormatError as psl_error:
+        if format_name == AGENT_FILE_FORMAT:
+            raise  # a PSL agent's file, damaged or of another version
         try:
             from psl_gym.agents.baseline import load_baseline
         except ImportError:
             raise psl_error from None
         try:
-            return load_baseline(path)
+            return load_baseline(path) if document is None else load_baseline(path, document)
         except Exception as exc:  # any failure of the other loader: report both readings
             raise FileFormatError(
                 path, f"neither a PSL agent ({psl_error.problem}) nor a baseline ({exc})"
