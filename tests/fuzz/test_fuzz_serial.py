@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from fuzzing import fuzz_settings, outcome
+from fuzzing import LONG, fuzz_settings, outcome
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -19,7 +19,9 @@ from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
 from psl_gym.envs.hardware.stub_world import StubWorld
 from psl_gym.envs.hardware.virtual_robot import VirtualRobot
 
-pytestmark = pytest.mark.timeout(120)
+# A hang is caught per step (each within its budget); the whole test only needs a backstop. The
+# long run's 600 episodes take about 130 s at 0.2 s each, past the default run's 120.
+pytestmark = pytest.mark.timeout(1200 if LONG else 120)
 
 TIMEOUT_S = 0.05
 STAGE_S = 0.01
