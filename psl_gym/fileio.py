@@ -294,28 +294,26 @@ def load_json(path: str | os.PathLike) -> Any:
 
 
 def read_json(
-    path: str | os.PathLike, *, file_format: str, versions: Collection[int]
+    path: str | os.PathLike,
+    *,
+    file_format: str,
+    versions: Collection[int],
+    document: Any = None,
 ) -> dict[str, Any]:
     """Read a file written by :func:`write_json_atomic`, checking its kind and version.
 
-    Raises :class:`FileFormatError` naming the file and the problem.
+    ``document``: the file's JSON value where the caller has read it already (it is only
+    checked). Raises :class:`FileFormatError` naming the file and the problem.
     """
-    try:
-        document = load_json(path)
-    except FileFormatError as exc:
-        if exc.problem.startswith("invalid JSON"):
-            raise FileFormatError(
-                path, f"not a psl-gym {file_format} file: {exc.problem}"
-            ) from None
-        raise
-    return check_document(document, path, file_format=file_format, versions=versions)
-
-
-def check_document(
-    document: Any, path: str | os.PathLike, *, file_format: str, versions: Collection[int]
-) -> dict[str, Any]:
-    """``document`` (a file's JSON value, read already) if it is of ``file_format`` in one of
-    ``versions``; :class:`FileFormatError` naming ``path`` and the problem otherwise."""
+    if document is None:
+        try:
+            document = load_json(path)
+        except FileFormatError as exc:
+            if exc.problem.startswith("invalid JSON"):
+                raise FileFormatError(
+                    path, f"not a psl-gym {file_format} file: {exc.problem}"
+                ) from None
+            raise
     if not isinstance(document, dict) or "format" not in document:
         raise FileFormatError(path, f"not a psl-gym {file_format} file: no 'format' field")
     if document["format"] != file_format:

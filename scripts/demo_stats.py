@@ -14,9 +14,10 @@ import json
 
 from psl_gym.agents.encoding import EventEncoder
 from psl_gym.agents.psl_agent import demonstration_events
+from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.experiments import benchmark, protocol
 
-UNCHANGED_STAGES = 5  # 0.5 s
+UNCHANGED_STAGES = 5  # 0.5 s at 10 Hz
 
 
 def main() -> None:
@@ -48,7 +49,7 @@ def main() -> None:
                     "stages": stages,
                     "observation_events": len(observations),
                     "action_events": len(actions),
-                    "key_changes_per_s": round(changes / (stages / 10), 2),
+                    "key_changes_per_s": round(changes / (stages * STAGE_DURATION_S), 2),
                     "changes_after_unchanged_0_5_s": round(unseen / max(changes, 1), 3),
                 }
             )

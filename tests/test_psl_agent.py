@@ -303,11 +303,11 @@ def test_load_agent_hands_other_files_to_the_baselines(tmp_path, monkeypatch):
     zip_file = tmp_path / "ppo.zip"
     zip_file.write_bytes(b"PK\x03\x04 an SB3 model")
     baselines = types.ModuleType("psl_gym.agents.baseline")
-    baselines.load_baseline = lambda path: ("baseline", str(path))
+    baselines.load_baseline = lambda path, document=None: ("baseline", str(path))
     monkeypatch.setitem(sys.modules, "psl_gym.agents.baseline", baselines)
     assert load_agent(zip_file) == ("baseline", str(zip_file))
 
-    def refuse(path):
+    def refuse(path, document=None):
         raise ValueError("not an SB3 archive")
 
     baselines.load_baseline = refuse

@@ -51,7 +51,7 @@ from psl_gym.envs.khepera import (
 )
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
-from psl_gym.fileio import check_document, read_json, write_json_atomic
+from psl_gym.fileio import read_json, write_json_atomic
 
 BASELINE_FILE_FORMAT = "psl-baseline"
 BASELINE_FILE_VERSION = 2  # 2: tensors as a safetensors blob; 1: lists of numbers
@@ -249,11 +249,11 @@ class BaselineAgent:
 
         ``document``: the file's JSON value where the caller has read it already.
         """
-        versions = {1, BASELINE_FILE_VERSION}
-        if document is None:
-            document = read_json(path, file_format=BASELINE_FILE_FORMAT, versions=versions)
-        document = check_document(
-            document, path, file_format=BASELINE_FILE_FORMAT, versions=versions
+        document = read_json(
+            path,
+            file_format=BASELINE_FILE_FORMAT,
+            versions={1, BASELINE_FILE_VERSION},
+            document=document,
         )
         try:
             require_sb3()

@@ -73,7 +73,7 @@ from psl_gym.agents.psl_agent import (
 )
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError
-from psl_gym.fileio import check_document, read_json, write_json_atomic
+from psl_gym.fileio import read_json, write_json_atomic
 from psl_gym.learners import PSL
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
@@ -501,11 +501,11 @@ class ContextAgent:
 
         ``document``: the file's JSON value where the caller has read it already.
         """
-        versions = {CONTEXT_FILE_VERSION}
-        if document is None:
-            document = read_json(path, file_format=CONTEXT_FILE_FORMAT, versions=versions)
-        document = check_document(
-            document, path, file_format=CONTEXT_FILE_FORMAT, versions=versions
+        document = read_json(
+            path,
+            file_format=CONTEXT_FILE_FORMAT,
+            versions={CONTEXT_FILE_VERSION},
+            document=document,
         )
         try:
             encoder = encoder_from_json(document["encoder"])

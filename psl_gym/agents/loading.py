@@ -50,7 +50,7 @@ def load_agent(path: str | os.PathLike) -> Any:
         except ImportError:
             raise psl_error from None
         try:
-            return load_baseline(path) if document is None else load_baseline(path, document)
+            return load_baseline(path, document)
         except Exception as exc:  # any failure of the other loader: report both readings
             raise FileFormatError(
                 path, f"neither a PSL agent ({psl_error.problem}) nor a baseline ({exc})"

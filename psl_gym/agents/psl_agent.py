@@ -74,7 +74,7 @@ from psl_gym.envs.khepera import (
     normalized_action,
 )
 from psl_gym.errors import FileFormatError
-from psl_gym.fileio import check_document, read_json, short_repr, write_json_atomic
+from psl_gym.fileio import read_json, short_repr, write_json_atomic
 from psl_gym.learners import PSL, PassResult
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 from psl_gym.learners.trace import LearnTrace
@@ -393,10 +393,9 @@ class PSLAgent:
 
         ``document``: the file's JSON value where the caller has read it already.
         """
-        versions = {1, AGENT_FILE_VERSION}
-        if document is None:
-            document = read_json(path, file_format=AGENT_FILE_FORMAT, versions=versions)
-        document = check_document(document, path, file_format=AGENT_FILE_FORMAT, versions=versions)
+        document = read_json(
+            path, file_format=AGENT_FILE_FORMAT, versions={1, AGENT_FILE_VERSION}, document=document
+        )
         try:
             agent = agent_from_json(
                 document,
