@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from psl_gym.cli.common import env_kwarg
 from psl_gym.data.datasets import Demonstrations
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import fit_contexts, recognize_demonstrations
@@ -49,16 +50,6 @@ def subset(demos: Demonstrations, env_id: str) -> Demonstrations:
     )
 
 
-def parse_option(text: str) -> tuple[str, float | str | None]:
-    name, _, value = text.partition("=")
-    if value == "none":
-        return name, None
-    try:
-        return name, float(value)
-    except ValueError:
-        return name, value
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sets", type=int, default=3)
@@ -68,12 +59,13 @@ def main() -> None:
     parser.add_argument(
         "--option",
         action="append",
+        type=env_kwarg,
         default=[],
         metavar="NAME=VALUE",
-        help="a ContextAgent option (a number, or a word: evidence=events), repeatable",
+        help="a ContextAgent option (JSON, or a word: evidence=events; null: none), repeatable",
     )
     args = parser.parse_args()
-    options = dict(parse_option(text) for text in args.option)
+    options = dict(args.option)
     rows = []
     for set_index in range(args.sets):
         seeds = [

@@ -13,18 +13,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from psl_gym.cli.common import env_kwarg
 from psl_gym.experiments import benchmark, protocol
-
-
-def parse_pair(text: str) -> tuple[str, int | float | str]:
-    """``NAME=VALUE``: an int where it is one (``max_length=8``), else a float, else a word."""
-    name, _, value = text.partition("=")
-    for kind in (int, float):
-        try:
-            return name, kind(value)
-        except ValueError:
-            pass
-    return name, value
 
 
 def main() -> None:
@@ -33,19 +23,25 @@ def main() -> None:
     parser.add_argument("--agent", default="psl")
     parser.add_argument("--sets", type=int, default=2)
     parser.add_argument("--rollouts", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0, help="run seed: other sets and layouts")
     parser.add_argument("--layouts", choices=("development", "test"), default="development")
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--encoder", action="append", default=[], metavar="FIELD=VALUE")
-    parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument(
+        "--encoder", action="append", type=env_kwarg, default=[], metavar="FIELD=VALUE"
+    )
+    parser.add_argument(
+        "--option", action="append", type=env_kwarg, default=[], metavar="NAME=VALUE"
+    )
     args = parser.parse_args()
-    options = dict(parse_pair(text) for text in args.option)
+    options = dict(args.option)
     if args.encoder:
-        options["encoder"] = dict(parse_pair(text) for text in args.encoder)
+        options["encoder"] = dict(args.encoder)
     jobs = benchmark.plan(
         args.tasks,
         [args.agent],
         sets=args.sets,
         rollouts=args.rollouts,
+        seed=args.seed,
         layouts=args.layouts,
         options={args.agent: options},
     )
