@@ -9,7 +9,7 @@ import pytest
 
 from psl_gym.agents import PSLAgent, load_agent
 from psl_gym.agents.encoding import EventEncoder
-from psl_gym.agents.psl_agent import EnvMemory
+from psl_gym.agents.psl_agent import EPISODE_START, EnvMemory
 from psl_gym.envs.khepera import native_speeds
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError
@@ -275,7 +275,7 @@ def test_the_observations_after_each_action_are_saved_and_old_files_load(tmp_pat
     agent.save(tmp_path / "agent.json")
     assert PSLAgent.load(tmp_path / "agent.json").observations_after == agent.observations_after
     document = json.loads((tmp_path / "agent.json").read_text())
-    assert document["version"] == 2
+    assert document["version"] == 3
     document["version"] = 1  # before the table existed
     del document["observations_after"]
     (tmp_path / "old.json").write_text(json.dumps(document))
@@ -287,6 +287,39 @@ def test_the_observations_after_each_action_are_saved_and_old_files_load(tmp_pat
     (tmp_path / "bad.json").write_text(json.dumps(document))
     with pytest.raises(FileFormatError, match="observations after"):
         PSLAgent.load(tmp_path / "bad.json")
+
+
+def test_the_first_action_of_an_episode_is_learned_where_its_view_means_stop_elsewhere(
+    tmp_path,
+):
+    # Task 3's failure: every demonstration drives off at once, but the same view later means
+    # "wait" more often. Without the start event the first prediction rests on the view alone,
+    # and a wrong one could never be made longer: there is no event before it.
+    go, wait = (20, 20), (0, 0)
+    demo = [Y_FAR, go, Y_NEAR, wait, Y_FAR, wait, Y_FAR, wait, Y_FAR, wait, Y_FAR]
+    agent = PSLAgent()
+    agent.fit([demo, demo], target_accuracy=1.0)
+    assert agent.library.predict([Y_FAR]) == wait  # the view alone: wait
+    assert agent.act(EnvMemory(), FAR)[0] == go
+    assert agent.library.predict([EPISODE_START, Y_FAR]) == go
+    assert agent.act(EnvMemory(history=(Y_NEAR, wait)), FAR)[0] == wait  # mid-episode
+    assert agent.training["training_events"] == 2 * len(demo)  # the start is no event counted
+    agent.save(tmp_path / "agent.json")
+    assert PSLAgent.load(tmp_path / "agent.json").act(EnvMemory(), FAR)[0] == go
+
+
+def test_an_agent_file_of_before_the_start_event_acts_as_it_did(tmp_path):
+    agent = PSLAgent()
+    go, wait = (20, 20), (0, 0)
+    demo = [Y_FAR, go, Y_NEAR, wait, Y_FAR, wait, Y_FAR, wait, Y_FAR]
+    agent.library.train_until([demo, demo], target_accuracy=1.0)  # as version 2 learned
+    agent.save(tmp_path / "agent.json")
+    document = json.loads((tmp_path / "agent.json").read_text())
+    assert [] not in document["library"]["events"]
+    document["version"] = 2
+    (tmp_path / "old.json").write_text(json.dumps(document))
+    old = PSLAgent.load(tmp_path / "old.json")
+    assert old.act(EnvMemory(), FAR)[0] == wait  # the view alone decides, as before
 
 
 def test_an_unknown_fallback_is_refused_and_the_fallback_is_saved(tmp_path):

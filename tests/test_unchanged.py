@@ -5,7 +5,9 @@ The figures were measured on 2026-12-15 with the code before the package was spl
 same demonstrations, libraries and results. Change them only with a change of behaviour, and
 say so in ``docs/experiments.md``. Re-measured on 2026-12-15, because the teacher (it watches
 the arena from above, not the IR) and the tasks (140 mm corridors, hands that withdraw within
-about a second) changed deliberately. ``python3 tests/test_unchanged.py`` prints today's.
+about a second) changed deliberately, and on 2026-12-20, because the PSL agent's sequences begin
+with the episode's start (its libraries and rollouts; the demonstrations are the same).
+``python3 tests/test_unchanged.py`` prints today's.
 """
 
 import hashlib
@@ -20,8 +22,8 @@ from psl_gym.experiments.training import train_psl
 # env id -> (demonstrations' digest, steps, library size, training events, passes,
 #            rollout steps, rollout successes, no-match events)
 BEFORE = {
-    "KheperaLoad-v0": ("9fc58c24dffdedec", 253, 871, 508, 21, [178, 151], [False, True], 112),
-    "KheperaUnload-v0": ("855ec453d50c3c4e", 209, 716, 420, 20, [199, 503], [False, False], 592),
+    "KheperaLoad-v0": ("9fc58c24dffdedec", 253, 866, 508, 19, [178, 200], [False, False], 294),
+    "KheperaUnload-v0": ("855ec453d50c3c4e", 209, 725, 420, 20, [199, 503], [False, False], 592),
 }
 
 

@@ -2,7 +2,10 @@
 
 At each stage the agent appends the observation event to its history and asks PSL for the next
 event; that is the action it sends (paper Sect. 4). The chosen action is appended too, so the
-history is the stage sequence ``(y_0, u_1, y_1, ...)`` of :mod:`psl_gym.agents.encoding`.
+history is the stage sequence ``(y_0, u_1, y_1, ...)`` of :mod:`psl_gym.agents.encoding`,
+after ``EPISODE_START``: every sequence learned and every episode's history begin with it, so
+PSL can learn an episode's first action apart from what its first view means later on (without
+it, a wrong first prediction could never grow a longer hypothesis: nothing comes before it).
 
 Fallback: when PSL predicts nothing (no hypothesis matches: an observation never seen in the
 demonstrations, the paper's "situations where it had no training data") or predicts a
@@ -80,8 +83,11 @@ from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 from psl_gym.learners.trace import LearnTrace
 
 AGENT_FILE_FORMAT = "psl-agent"
-AGENT_FILE_VERSION = 2  # 2: the observations seen after each action (version 1 files lack them)
+# 2: the observations seen after each action (version 1 files lack them); 3: EPISODE_START
+# events in the library (older libraries have none and act as they did)
+AGENT_FILE_VERSION = 3
 STOP: ActionEvent = (0, 0)
+EPISODE_START: Event = ()  # the first event of every sequence the library learns or acts on
 CRITERIA = ("events", "actions")  # what the training criterion counts
 FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
 DEFAULT_FALLBACK = "nearest"
@@ -163,7 +169,7 @@ class PSLAgent:
             raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
         if max_passes < 1:
             raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
-        sequences = [list(sequence) for sequence in sequences]
+        sequences = [_started(sequence) for sequence in sequences]
         for sequence in sequences:
             for before, after in pairwise(sequence):
                 if is_action_event(before) and not is_action_event(after):
@@ -185,7 +191,7 @@ class PSLAgent:
             if accuracy >= target_accuracy:
                 break
         self.training.update(
-            training_events=sum(len(sequence) for sequence in sequences),
+            training_events=sum(len(sequence) - 1 for sequence in sequences),
             passes=len(passes),
             final_accuracy=passes[-1].accuracy,
             final_action_accuracy=action_accuracy,
@@ -211,7 +217,7 @@ class PSLAgent:
         body) and ``events``: learning a stretch of ``n`` events costs what learning ``n``
         plus that many events costs, however large the library or long the episode.
         """
-        history = list(context)[-self._history_cap :]
+        history = _started(context)[-self._history_cap :]
         sequence = [*history, *events]
         taught = sequence[max(len(history) - 1, 0) :]  # the taught events, and the one before
         for before, after in pairwise(taught):
@@ -223,7 +229,7 @@ class PSLAgent:
         self.training["online_events"] = self.training.get("online_events", 0) + len(events)
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
         if self._known_observations is not None:  # every event learned from ends a body now
-            known = {e for e in taught[:-1] if not is_action_event(e)} - self._known_set
+            known = {e for e in taught[:-1] if _is_observation(e)} - self._known_set
             if known:
                 self._known_set |= known
                 rows = np.array(sorted(known), dtype=np.int64)
@@ -243,7 +249,7 @@ class PSLAgent:
         levels = self.encoder.observation_event(observation, memory.levels)
         familiarity = self.familiarity_after(memory, levels)
         unmatched = 0 if is_action_event(self.library.predict((*memory.history, levels))) else 1
-        history = (*memory.history, levels, action)[-self._history_cap :]
+        history = (*(memory.history or (EPISODE_START,)), levels, action)[-self._history_cap :]
         return EnvMemory(history, action, memory.no_match, levels, familiarity, unmatched, False)
 
     def statistics(self) -> dict[str, Any]:
@@ -269,9 +275,7 @@ class PSLAgent:
     def _nearest_known_observation(self, event: Event) -> Event | None:
         """The observation event ending some hypothesis body that is nearest to ``event``."""
         if self._known_observations is None:
-            known = {
-                h.body[-1] for h in self.library.hypotheses() if not is_action_event(h.body[-1])
-            }
+            known = {h.body[-1] for h in self.library.hypotheses() if _is_observation(h.body[-1])}
             self._known_observations = np.array(sorted(known), dtype=np.int64).reshape(
                 -1, len(event)
             )
@@ -308,7 +312,7 @@ class PSLAgent:
             levels = self.encoder.observation_event(observation, memory.levels)
         familiarity = self.familiarity_after(memory, levels)
         no_match = memory.no_match
-        history = (*memory.history, levels)[-self._history_cap :]
+        history = (*(memory.history or (EPISODE_START,)), levels)[-self._history_cap :]
         predicted = None
         if self.fallback == "nearest" and memory.history:
             stand_in = self._stand_in_after(memory.history[-1], levels)
@@ -394,7 +398,10 @@ class PSLAgent:
         ``document``: the file's JSON value where the caller has read it already.
         """
         document = read_json(
-            path, file_format=AGENT_FILE_FORMAT, versions={1, AGENT_FILE_VERSION}, document=document
+            path,
+            file_format=AGENT_FILE_FORMAT,
+            versions={1, 2, AGENT_FILE_VERSION},
+            document=document,
         )
         try:
             agent = agent_from_json(
@@ -434,6 +441,16 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
     )
     agent.observations_after = _observations_after(entry.get("observations_after", []))
     return agent
+
+
+def _started(sequence: Iterable[Event]) -> list[Event]:
+    """``sequence`` from the episode's start: ``EPISODE_START`` first (added where missing)."""
+    events = list(sequence)
+    return events if events[:1] == [EPISODE_START] else [EPISODE_START, *events]
+
+
+def _is_observation(event: Event) -> bool:
+    return not is_action_event(event) and event != EPISODE_START
 
 
 def demonstration_events(demos: Any, encoder: EventEncoder | None = None) -> list[list[Event]]:
@@ -476,12 +493,13 @@ def _observations_after(rows: Any) -> dict[ActionEvent, set[ObservationEvent]]:
 
 
 def _library_from_json(library: Any) -> dict[str, Any]:
-    """The library payload, if every event in it is an agent's: 8 levels or 2 wheel speeds."""
+    """The library payload, if every event in it is an agent's: 8 levels, 2 wheel speeds or
+    the episode's start (an empty list)."""
     _require_object(library, "library")
     events = library.get("events")
     if isinstance(events, list):
         for event in events:
-            if not (_is_int_list(event, 2) or _is_levels(event)):
+            if not (event == [] or _is_int_list(event, 2) or _is_levels(event)):
                 raise ValueError(f"library event {short_repr(event)} is no observation or action")
     return library
 
