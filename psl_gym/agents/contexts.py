@@ -78,7 +78,7 @@ from psl_gym.learners import PSL
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
 CONTEXT_FILE_FORMAT = "psl-contexts-agent"
-CONTEXT_FILE_VERSION = 1
+CONTEXT_FILE_VERSION = 2  # 2: episode-start events in the libraries (version 1: none)
 # Chosen on development data (scripts/contexts_dev.py): held-out Task 4 demonstrations, and
 # Tasks 1-3's for ``surprise``.
 DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
@@ -504,7 +504,7 @@ class ContextAgent:
         document = read_json(
             path,
             file_format=CONTEXT_FILE_FORMAT,
-            versions={CONTEXT_FILE_VERSION},
+            versions={1, CONTEXT_FILE_VERSION},
             document=document,
         )
         try:

@@ -248,8 +248,9 @@ class PSLAgent:
         seen, then ``action`` (native speeds) sent; the familiarity follows as when driving."""
         levels = self.encoder.observation_event(observation, memory.levels)
         familiarity = self.familiarity_after(memory, levels)
-        unmatched = 0 if is_action_event(self.library.predict((*memory.history, levels))) else 1
-        history = (*(memory.history or (EPISODE_START,)), levels, action)[-self._history_cap :]
+        seen = (*(memory.history or (EPISODE_START,)), levels)
+        unmatched = 0 if is_action_event(self.library.predict(seen)) else 1
+        history = (*seen, action)[-self._history_cap :]
         return EnvMemory(history, action, memory.no_match, levels, familiarity, unmatched, False)
 
     def statistics(self) -> dict[str, Any]:
