@@ -125,6 +125,21 @@ def test_save_and_load_keep_every_answer(tmp_path, name):
         assert np.array_equal(a, b) and state_a[0].active == state_b[0].active
 
 
+def test_a_version_1_file_loads_and_a_newer_version_is_refused(tmp_path):
+    # version 2: the contexts' libraries may hold episode-start events; version 1 had none
+    agent = toy_agent()
+    agent.save(tmp_path / "two.json")
+    document = json.loads((tmp_path / "two.json").read_text())
+    assert document["version"] == 2
+    for version, loads in ((1, True), (3, False)):
+        (tmp_path / "old.json").write_text(json.dumps({**document, "version": version}))
+        if loads:
+            assert ContextAgent.load(tmp_path / "old.json").contexts == agent.contexts
+        else:
+            with pytest.raises(FileFormatError, match="version 3 is not supported"):
+                ContextAgent.load(tmp_path / "old.json")
+
+
 def test_load_agent_reads_a_file_once_whichever_agent_it_holds(tmp_path, monkeypatch):
     from psl_gym import fileio
 
