@@ -24,6 +24,7 @@ from collections import Counter
 import numpy as np
 
 from psl_gym.agents.encoding import CLOSE, FAR, MEDIUM, EventEncoder
+from psl_gym.cli.common import env_kwarg
 from psl_gym.data.datasets import Demonstrations
 from psl_gym.data.episodes import run_episode
 from psl_gym.envs.commands import COMMANDS
@@ -211,10 +212,13 @@ def controller_demonstrations(seeds_by_env) -> Demonstrations:
     )
 
 
-def learners(env_id: str, set_index: int, run_seed: int) -> tuple[dict[str, object], dict]:
+def learners(
+    env_id: str, set_index: int, run_seed: int, options: dict | None = None
+) -> tuple[dict[str, object], dict]:
     """PSL (and on Task 4 the two-layer agent) trained on the controllers' paper-scale
     demonstrations of a set, and the two-layer agent's recognition of held-out controller
-    episodes (development layout seeds) against their phases."""
+    episodes (development layout seeds) against their phases. ``options``: the two-layer
+    agent's (``ContextAgent`` settings)."""
     seeds = [
         (task, protocol.demonstration_seeds(task, set_index, count, run_seed))
         for task, count in protocol.training_demonstrations(env_id)
@@ -223,7 +227,7 @@ def learners(env_id: str, set_index: int, run_seed: int) -> tuple[dict[str, obje
     players: dict[str, object] = {"psl": fit_psl(demos)}
     recognition = {}
     if env_id == protocol.DELIVERY:
-        agent = players["psl-contexts"] = fit_contexts(demos)
+        agent = players["psl-contexts"] = fit_contexts(demos, **(options or {}))
         for task in protocol.TASKS:
             held = protocol.layout_seeds(task, set_index, 5, run_seed, kind="development")
             after = 0.0 if task == protocol.DELIVERY else 2.0
@@ -260,6 +264,14 @@ def main() -> None:
         action="store_true",
         help="also train PSL (Task 4: and the two-layer agent) on the controllers' demonstrations",
     )
+    parser.add_argument(
+        "--option",
+        action="append",
+        type=env_kwarg,
+        default=[],
+        metavar="NAME=VALUE",
+        help="with --psl on Task 4: a two-layer agent setting (JSON), repeatable",
+    )
     args = parser.parse_args()
     controller = CONTROLLERS[args.env_id](args.side_level, args.cruise)
     by_agent: dict[str, list] = {}
@@ -269,7 +281,7 @@ def main() -> None:
         )
         players: dict[str, object] = {"controller": controller}
         if args.psl:
-            trained, recognition = learners(args.env_id, set_index, args.seed)
+            trained, recognition = learners(args.env_id, set_index, args.seed, dict(args.option))
             players.update(trained)
             if recognition:
                 print(json.dumps({"set": set_index, "recognition": recognition}))
