@@ -230,3 +230,20 @@ def test_events_before_start_are_history_only(confidence_update):
         assert changed == {(("B",), "C")} and after[(("B",), "C")] == (3, 1)
     with pytest.raises(ValueError, match="start must be"):
         psl.learn("AB", start=0)
+
+
+def test_specific_learning_keeps_a_correction_to_the_history_it_was_made_in():
+    """After A the demonstrations always went on with B; a takeover after ZA went on with C."""
+    plain, specific = PSL(), PSL()
+    for psl, is_specific in ((plain, False), (specific, True)):
+        psl.train_until(["XAB", "YAB"], target_accuracy=1.0)
+        psl.learn("ZAC", start=2, specific=is_specific)
+    assert plain.predict("XA") == "C"  # the short rival wins wherever A comes
+    assert (specific.predict("XA"), specific.predict("ZA")) == ("B", "C")
+    assert {str(h) for h in specific.hypotheses()} >= {"A⇒B (4,1)", "ZA⇒C (1,0)"}
+    bounded = PSL(max_length=1)  # no room for a longer body: as without ``specific``
+    bounded.train_until(["XAB", "YAB"], target_accuracy=1.0)
+    bounded.learn("ZAC", start=2, specific=True)
+    assert bounded.predict("XA") == "C"
+    with pytest.raises(ValueError, match="authors"):
+        PSL(confidence_update="matching").learn("AB", specific=True)

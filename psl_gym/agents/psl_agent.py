@@ -215,7 +215,10 @@ class PSLAgent:
 
         One ``library.learn`` over the last ``context`` events the library can read (its longest
         body) and ``events``: learning a stretch of ``n`` events costs what learning ``n``
-        plus that many events costs, however large the library or long the episode.
+        plus that many events costs, however large the library or long the episode. A wrong
+        prediction grows a hypothesis longer than the one that was wrong (``specific``), so a
+        correction holds where its history recurs and does not override, elsewhere, what the
+        demonstrations taught after the same recent events.
         """
         history = _started(context)[-self._history_cap :]
         sequence = [*history, *events]
@@ -225,7 +228,8 @@ class PSLAgent:
                 self.observations_after.setdefault(before, set()).add(after)
                 self._after_arrays.pop(before, None)
         # the agent's own stages are history only: they are not learned as if demonstrated
-        trace = self.library.learn(sequence, start=max(len(history), 1))
+        specific = self.library.confidence_update == "authors"
+        trace = self.library.learn(sequence, start=max(len(history), 1), specific=specific)
         self.training["online_events"] = self.training.get("online_events", 0) + len(events)
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
         if self._known_observations is not None:  # every event learned from ends a body now

@@ -200,16 +200,35 @@ class PSL(SequenceLearner):
         else:
             self._add(node, event, length)
 
-    def learn(self, sequence: Sequence[Hashable], start: int = 1) -> LearnTrace:
+    def _add_specific(self, path: list[_Node], events: list, t: int) -> None:
+        """After a wrong prediction of ``events[t]`` from the deepest match ``path[-1]``: one
+        element longer than it (``_add_longer`` where the history or the bound is too short)."""
+        length = len(path) + 1
+        if length > t or (self.max_length is not None and length > self.max_length):
+            self._add_longer(path, events, t)
+            return
+        self._add(path[-1].child(events[t - length]), events[t], length)
+
+    def learn(
+        self, sequence: Sequence[Hashable], start: int = 1, *, specific: bool = False
+    ) -> LearnTrace:
         """Learn from one sequence (its history starts empty); the library persists.
 
         ``start``: the first event learned; the events before it are history only (neither
         predicted nor counted), e.g. what an agent did itself before a teacher took over.
+        ``specific``: a wrong prediction makes the new hypothesis one event longer than the one
+        that was wrong, not than the longest right one, so it applies only where that longer
+        history recurs (``confidence_update="authors"`` only). Learning a takeover in one pass
+        needs this: an event after which the demonstrations always did one thing has only a
+        short hypothesis, and a takeover elsewhere after the same event would otherwise put a
+        short rival beside it that wins wherever the event comes.
         """
         events = checked_events(sequence)
         if isinstance(start, bool) or not isinstance(start, int) or start < 1:
             raise ValueError(f"start must be a whole number >= 1, got {start!r}")
         if self.confidence_update == "matching":
+            if specific:
+                raise ValueError("specific learning needs confidence_update='authors'")
             return self._learn_matching(events, start)
         correct: list[bool] = []
         sizes: list[int] = []
@@ -250,7 +269,11 @@ class PSL(SequenceLearner):
                 else:
                     misses[h] += 1
                     self._clock = clock
-                    self._add_longer(self._path(events, t, t - best_i), events, t)
+                    path = self._path(events, t, t - best_i)
+                    if specific:
+                        self._add_specific(path, events, t)
+                    else:
+                        self._add_longer(path, events, t)
                     clock, size = self._clock, len(heads)
                     add_correct(False)
             add_size(size)
