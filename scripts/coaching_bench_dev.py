@@ -14,7 +14,6 @@ corrections are learnable; it is no agent or teacher of the benchmark. Every opt
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import coaching_dev
@@ -86,17 +85,8 @@ class SightCoach(coaching.ScriptedCoach):
 class ControllerDemonstrations(coaching_study._Teacher):
     """The controllers' demonstrations on the set's seeds, recorded once each as needed."""
 
-    def first(self, count: int):
-        while len(self.recorded) < count:
-            seed = self.seeds[len(self.recorded)]
-            self.recorded.append(controllers.controller_demonstrations([(self.env_id, [seed])]))
-        one = self.recorded[0]
-        return dataclasses.replace(
-            one,
-            episodes=[d.episodes[0] for d in self.recorded[:count]],
-            max_speeds=[one.max_speed] * count,
-            episode_env_ids=[self.env_id] * count,
-        )
+    def record(self, seed: int):
+        return controllers.controller_demonstrations([(self.env_id, [seed])])
 
 
 if __name__ == "__main__":

@@ -26,10 +26,8 @@ import numpy as np
 from psl_gym.agents.encoding import CLOSE, FAR, MEDIUM, EventEncoder
 from psl_gym.cli.common import env_kwarg
 from psl_gym.data.datasets import Demonstrations
-from psl_gym.data.episodes import run_episode
 from psl_gym.envs.commands import COMMANDS
 from psl_gym.envs.registration import make_env
-from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import fit_contexts, recognize_demonstrations
 from psl_gym.experiments.training import fit_psl
@@ -196,20 +194,7 @@ CONTROLLERS = {
 
 def controller_demonstrations(seeds_by_env) -> Demonstrations:
     """The controllers' episodes on demonstration seeds, as the teacher's would be recorded."""
-    episodes, max_speeds, env_ids, episode_env_ids = [], [], [], []
-    for env_id, seeds in seeds_by_env:
-        env = make_env(env_id)
-        controller = CONTROLLERS[env_id]()
-        try:
-            episodes += [run_episode(env, controller, seed=seed) for seed in seeds]
-            max_speeds += [int(env.unwrapped.max_speed)] * len(seeds)
-        finally:
-            env.close()
-        env_ids.append(env_id)
-        episode_env_ids += [env_id] * len(seeds)
-    return Demonstrations(
-        episodes, max_speeds, env_ids, observation_space(), action_space(), episode_env_ids
-    )
+    return benchmark.demonstrations(seeds_by_env, lambda env_id, env: CONTROLLERS[env_id]())
 
 
 def learners(

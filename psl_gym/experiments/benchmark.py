@@ -136,9 +136,13 @@ class JobResult:
     training: dict[str, Any] = field(default_factory=dict)
 
 
-def demonstrations(seeds_by_env: Iterable[tuple[str, Sequence[int]]]) -> Demonstrations:
+def demonstrations(
+    seeds_by_env: Iterable[tuple[str, Sequence[int]]],
+    demonstrator: Callable[[str, Any], Any] | None = None,
+) -> Demonstrations:
     """The scripted teacher's episodes on the given seeds (with its occasional mistakes, as
-    ``psl-gym record`` records them), kept in memory."""
+    ``psl-gym record`` records them), kept in memory. ``demonstrator(env_id, env)``: another
+    policy to record instead (development probes)."""
     episodes: list[EpisodeRecorder] = []
     max_speeds: list[int] = []
     env_ids: list[str] = []
@@ -146,7 +150,9 @@ def demonstrations(seeds_by_env: Iterable[tuple[str, Sequence[int]]]) -> Demonst
     for env_id, seeds in seeds_by_env:
         env = make_env(env_id)
         try:
-            teacher = make_policy(TEACHER, env)
+            teacher = (
+                make_policy(TEACHER, env) if demonstrator is None else demonstrator(env_id, env)
+            )
             for seed in seeds:
                 episodes.append(run_episode(env, teacher, seed=seed))
                 max_speeds.append(int(env.unwrapped.max_speed))

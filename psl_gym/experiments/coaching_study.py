@@ -170,8 +170,7 @@ class _Teacher:
 
     def first(self, count: int) -> Demonstrations:
         while len(self.recorded) < count:
-            seed = self.seeds[len(self.recorded)]
-            self.recorded.append(benchmark.demonstrations([(self.env_id, [seed])]))
+            self.recorded.append(self.record(self.seeds[len(self.recorded)]))
         one = self.recorded[0]
         episodes = [d.episodes[0] for d in self.recorded[:count]]
         return dataclasses.replace(
@@ -180,6 +179,10 @@ class _Teacher:
             max_speeds=[one.max_speed] * count,
             episode_env_ids=[self.env_id] * count,
         )
+
+    def record(self, seed: int) -> Demonstrations:
+        """One demonstration, on ``seed``."""
+        return benchmark.demonstrations([(self.env_id, [seed])])
 
     def seconds(self, count: int) -> float:
         return sum(len(e) for e in self.first(count).episodes) * STAGE_DURATION_S
