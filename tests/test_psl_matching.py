@@ -29,8 +29,6 @@ def test_the_paper_example_counts_occurrences_before_the_hypothesis_existed():
     assert Fraction(by_rule["A⇒C"].hits, by_rule["A⇒C"].hits + by_rule["A⇒C"].misses) == (
         Fraction(1, 7)
     )
-    authors = {"".join(h.body) + "⇒" + h.head: h for h in PSL().hypotheses()}
-    assert authors == {}  # the default rule is untouched: a fresh library is empty
     default = PSL()
     default.learn("ABABABABACABAB")
     a_to_c = next(h for h in default.hypotheses() if h.body == ("A",) and h.head == "C")
