@@ -13,6 +13,8 @@ from psl_gym.agents.contexts import (
     ContextMemory,
     bin_stages,
     duration_bin,
+    longest_stand,
+    stands,
     travel,
 )
 from psl_gym.agents.encoding import EventEncoder
@@ -28,7 +30,7 @@ from psl_gym.experiments.evaluation import evaluate_policy_on_env, plot_trajecto
 from psl_gym.learners import PSL
 
 FAR, NEAR = (0,) * 8, (0, 0, 1, 1, 0, 0, 0, 0)
-GO, STOP = (10, 10), (0, 0)
+GO, STOP, SPIN = (10, 10), (0, 0), (-5, 5)
 
 
 def drive(steps):
@@ -111,11 +113,12 @@ def test_the_agent_hands_over_once_the_expected_length_is_driven():
 
 @pytest.mark.parametrize("name", ["contexts.json", "contexts.json.gz"])
 def test_save_and_load_keep_every_answer(tmp_path, name):
-    agent = toy_agent(tau=10, margin=0.2)
+    agent = toy_agent(tau=10, margin=0.2, lengths="total")
     agent.save(tmp_path / name)
     loaded = load_agent(tmp_path / name)
     assert isinstance(loaded, ContextAgent) and loaded.contexts == agent.contexts
     assert (loaded.tau, loaded.margin, loaded.start) == (10, 0.2, agent.start)
+    assert loaded.lengths == "total"
     assert loaded.upper.to_dict() == agent.upper.to_dict()
     observations = np.random.default_rng(0).uniform(0, 600, (25, 8))
     state_a = state_b = None
@@ -216,6 +219,8 @@ def test_bad_options_are_refused():
         toy_agent(threshold=0)
     with pytest.raises(ValueError, match="surprise"):
         toy_agent(surprise=0.5)
+    with pytest.raises(ValueError, match="lengths"):
+        toy_agent(lengths="miles")
     with pytest.raises(ValueError, match="cannot name a context"):
         ContextAgent.fit({UPPER_START: [drive(3)]})
     other = PSLAgent(encoder=EventEncoder(hysteresis=0))  # contexts share one encoder
@@ -267,6 +272,71 @@ def test_a_context_that_stands_longer_than_its_demonstrations_did_hands_over():
         memory = agent.step(memory, FAR)
         labels.append(memory.active)
     assert labels[:4] == [0] * 4 and labels[-1] == 1  # after 1.5 x 3 stages standing
+
+
+def test_spinning_on_the_spot_makes_no_way_as_standing_does():
+    assert stands(STOP) and stands(SPIN) and not stands(GO) and not stands((0, 10))
+    assert not stands(FAR)  # an observation is no action
+    assert longest_stand([FAR, GO, FAR, SPIN, FAR, SPIN, FAR, STOP, FAR, GO, FAR]) == 3
+
+
+def test_a_context_that_spins_longer_than_its_demonstrations_did_hands_over():
+    # a library that turns round and then spins on, past what it was shown, has run out as
+    # one that stands does; its spinning drives no length, so the length rule never fires
+    spinning = [FAR] + [GO, FAR] * 3 + [SPIN, FAR] * 4 + [GO, FAR] * 3  # 4 stages at most
+    composite = spinning + drive(40)[1:]
+    agent = ContextAgent.fit(
+        {"turn": [spinning], "drive": [drive(20)]}, [composite], switch_cost=2.0
+    )
+    assert agent.agents[0].training["longest_stand"] == 4
+    assert agent.training["upper"]["segments"][0][:2] == ["turn", "drive"]
+    memory = agent.step(ContextMemory(), FAR)
+    labels = []
+    for _ in range(10):
+        memory = replace(memory, events=(*memory.events, FAR, SPIN)[-agent._cap :])
+        memory = agent.step(memory, FAR)
+        labels.append(memory.active)
+    assert labels[:5] == [0] * 5 and labels[-1] == 1  # after 1.5 x 4 stages spinning
+
+
+def test_total_lengths_count_from_the_episode_start():
+    # "drive" 12 stages, "wait" (no way made), "drive" 25 more: with lengths="total" the
+    # upper layer learns where each segment ends counted from the start, so a handover that
+    # comes early or late does not move the next one's
+    composite = drive(12) + wait(30)[1:] + drive(25)[1:]
+    contexts = {"drive": [drive(10)], "wait": [wait(10)]}
+    total = ContextAgent.fit(contexts, [composite], lengths="total", fraction=1.0)
+    segment = ContextAgent.fit(contexts, [composite])
+    assert total.training["upper"]["segments"] == [["drive", "wait", "drive"]]
+    first = (UPPER_START, "drive")
+    assert total.upper.predict(first) == segment.upper.predict(first) == duration_bin(120)
+    last = (*first, duration_bin(120), "wait", duration_bin(120), "drive")
+    assert total.upper.predict(last) == duration_bin(37 * travel(GO))
+    last_by_segment = (*first, duration_bin(120), "wait", duration_bin(0), "drive")
+    assert segment.upper.predict(last_by_segment) == duration_bin(25 * travel(GO))
+    memory = total.step(ContextMemory(), FAR)
+    for _ in range(13):  # until "drive" has gone its predicted total (a 2 % bin above 120)
+        assert memory.active == 0
+        memory = replace(memory, events=(*memory.events, FAR, GO)[-total._cap :])
+        memory = total.step(memory, FAR)
+    assert memory.active == 1 and memory.travelled == 13 * travel(GO)
+
+
+def test_a_demonstration_is_segmented_by_its_actions_too():
+    # in a recorded demonstration the actions are the teacher's: evidence of the behaviour, as
+    # the observations are (online the agent's own actions are not). Here both behaviours see
+    # the same after each action, so only the actions tell them apart.
+    mostly_go = [GO, FAR, GO, FAR, GO, FAR, STOP, FAR]  # 4 stages each
+    mostly_stop = [STOP, FAR, STOP, FAR, STOP, FAR, GO, FAR]
+    agent = ContextAgent.fit(
+        {"go": [[FAR] + mostly_go * 5], "stop": [[FAR] + mostly_stop * 5]}, depth_cap=None
+    )
+    composite = [FAR] + mostly_go * 10 + mostly_stop * 10
+    assert agent.evidence == "observations"
+    assert set(agent.segment(composite, evidence="observations")) == {0}  # all alike
+    labels = agent.segment(composite)
+    assert labels == agent.segment(composite, evidence="events")
+    assert labels == [0] * 40 + [1] * 41  # the reset observation's stage included
 
 
 def test_a_sub_task_alone_is_recognized_though_the_upper_layer_expects_another():

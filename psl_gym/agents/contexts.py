@@ -15,11 +15,14 @@ its scores minus the active context's over any recent stretch (a CUSUM).
 
 Upper layer. A PSL over the segments of composite demonstrations (Task 4): the forward models
 split each composite demonstration into contexts, unlabelled (:meth:`ContextAgent.segment`,
-a Viterbi segmentation: least score lost plus ``switch_cost`` per switch), and the upper
+a Viterbi segmentation: least score lost plus ``switch_cost`` per switch; a demonstration's
+actions are the teacher's, so they are scored as evidence too), and the upper
 stream of each is ``(start, context, length bin, context, length bin, ...)``: the start marker
 lets a context that comes first and again later have a length for each. A segment's length
 is how far its commands drove the robot (:func:`travel`: turning on the spot and waiting count
-nothing, so it does not depend on how long the teacher's hands took), in bins 2 % apart.
+nothing, so it does not depend on how long the teacher's hands took), in bins 2 % apart;
+with ``lengths="total"``, how far they drove from the episode's start to the segment's end, so
+that a handover that came early or late does not shift where the next one ends.
 From it the upper PSL predicts, for the active context and what came before it, how far it
 goes and which context comes next: the dependencies over the whole task (has the robot been
 round the turn yet?) that the lower libraries, which see only their last few dozen events,
@@ -28,8 +31,9 @@ cannot carry.
 Switching (:meth:`ContextAgent.step`, the same rule for acting and for recognition). Where the
 upper layer predicts a next context, that one takes over when its lead passes ``threshold``,
 when the active context has gone ``fraction`` of its predicted length, or when the robot has
-stood still 1.5 times longer than the active context's demonstrations ever did (it has run
-past what it was shown, as a Task 1 library does once its load is on). Any other context takes
+made no way (stood still or spun on the spot) 1.5 times longer than the active context's
+demonstrations ever did (it has run past what it was shown, as a Task 1 library does once its
+load is on). Any other context takes
 over when its lead passes ``surprise`` times ``threshold`` (the upper layer was wrong: a
 demonstration of one sub-task alone). Without an upper layer, any context more familiar than
 the active one by ``margin`` takes over. While the agent drives, the active context predicts
@@ -88,7 +92,12 @@ DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context ha
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
 DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
 DEFAULT_SWITCH_COST = 10.0  # score a switch costs in segmenting a demonstration (events)
+SEGMENT_EVIDENCE = "events"  # a demonstration's actions are the teacher's: evidence too
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
+# The upper layer's lengths: each segment's own travel, or the travel from the episode's start
+# to the segment's end (a handover that comes early or late then does not shift the next one's).
+LENGTHS = ("segment", "total")
+DEFAULT_LENGTHS = "segment"
 STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
 # The upper layer's first event of every stream: without it the first segment has no history,
@@ -103,12 +112,13 @@ def travel(action: Event) -> float:
 
 
 def stands(action: Event) -> bool:
-    """Whether an action holds the robot still (both wheels 0)."""
-    return is_action_event(action) and action[0] == 0 and action[1] == 0
+    """Whether an action makes no way: it holds the robot still or turns it on the spot (a
+    library that spins on and on has run past its demonstrations as one that stands does)."""
+    return is_action_event(action) and travel(action) == 0
 
 
 def longest_stand(sequence: Sequence[Event]) -> int:
-    """The most stages in a row a demonstration held the robot still."""
+    """The most stages in a row a demonstration made no way (:func:`stands`)."""
     longest = run = 0
     for action in sequence[1::2]:
         run = run + 1 if stands(action) else 0
@@ -141,8 +151,9 @@ class ContextMemory:
     inner: EnvMemory = EnvMemory()
     upper: tuple = ()
     since: float = 0.0  # how far the robot drove in the active context (``travel``)
+    travelled: float = 0.0  # how far it drove since the episode began
     lead: tuple[float, ...] = ()  # each context's best recent lead over the active one (CUSUM)
-    standing: int = 0  # stages the robot has stood still (both wheels 0) in a row
+    standing: int = 0  # stages in a row the robot made no way (stood still or spun on the spot)
     next_context: int = -1
     expected: float = 0.0
     started: bool = False
@@ -169,6 +180,7 @@ class ContextAgent:
         depth_cap: float | None = DEFAULT_DEPTH_CAP,
         threshold: float = DEFAULT_THRESHOLD,
         surprise: float = DEFAULT_SURPRISE,
+        lengths: str = DEFAULT_LENGTHS,
         training: dict[str, Any] | None = None,
     ) -> None:
         if not contexts:
@@ -182,6 +194,8 @@ class ContextAgent:
                 f"need tau >= 1, 0 <= margin <= 1, 0 < fraction <= 4; got {tau}, {margin}, "
                 f"{fraction}"
             )
+        if lengths not in LENGTHS:
+            raise ValueError(f"lengths must be one of {LENGTHS}, got {lengths!r}")
         if depth_cap is not None and not 1 <= depth_cap <= 1000:
             raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
         if not 0 < threshold < math.inf or not 1 <= surprise < math.inf:
@@ -204,6 +218,7 @@ class ContextAgent:
         self.tau, self.margin, self.evidence, self.fraction = tau, margin, evidence, fraction
         self.depth_cap = depth_cap
         self.threshold, self.surprise = threshold, surprise
+        self.lengths = lengths
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
@@ -256,6 +271,10 @@ class ContextAgent:
                     stream += [self.contexts[label], 0.0]
                 if index >= 1:  # stage index's action is event 2 * index - 1
                     stream[-1] += travel(sequence[2 * index - 1])
+            if self.lengths == "total":  # each segment's end: the travel from the start
+                total = 0.0
+                for index in range(2, len(stream), 2):
+                    total = stream[index] = total + stream[index]
             streams.append(
                 [item if isinstance(item, str) else duration_bin(item) for item in stream]
             )
@@ -271,24 +290,30 @@ class ContextAgent:
         }
         return streams
 
-    def stage_scores(self, sequence: Sequence[Event]) -> np.ndarray:
+    def stage_scores(self, sequence: Sequence[Event], evidence: str | None = None) -> np.ndarray:
         """Per stage k >= 1 and context: how well its forward model explained stage k's events,
         relative to the stage's best context with ``depth_cap``
-        (the observation after the action; with ``evidence="events"``, that action too)."""
+        (the observation after the action; with ``evidence="events"``, that action too;
+        default: the agent's ``evidence``)."""
         events = list(sequence)
         stages = (len(events) - 1) // 2
         scores = np.zeros((stages, len(self.agents)))
         for k in range(1, stages + 1):
             end = 2 * k  # events[:end] ends with the action u_k
-            scores[k - 1] = self._scores(events[max(0, end - self._cap) : end], events[end])
+            history = events[max(0, end - self._cap) : end]
+            scores[k - 1] = self._scores(history, events[end], evidence)
         return scores
 
     def segment(
-        self, sequence: Sequence[Event], *, switch_cost: float = DEFAULT_SWITCH_COST
+        self,
+        sequence: Sequence[Event],
+        *,
+        switch_cost: float = DEFAULT_SWITCH_COST,
+        evidence: str | None = None,
     ) -> list[int]:
         """The context of every stage of a demonstration (its first stage included), with the
         least score lost plus ``switch_cost`` per switch (Viterbi, offline)."""
-        scores = self.stage_scores(sequence)
+        scores = self.stage_scores(sequence, evidence or SEGMENT_EVIDENCE)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
         loss = 1.0 - scores
@@ -308,12 +333,15 @@ class ContextAgent:
 
     # --------------------------------------------------------------- recognition
 
-    def _scores(self, history: Sequence[Event], observation: Event) -> np.ndarray:
+    def _scores(
+        self, history: Sequence[Event], observation: Event, evidence: str | None = None
+    ) -> np.ndarray:
         """Each context's score for the observation after ``history`` (which ends with the
         action taken) and, for ``"events"``, for that action after the history before it."""
+        evidence = evidence or self.evidence
         scores = np.array(
             [
-                forward_score(a.library, history, observation, self.evidence, self.depth_cap)
+                forward_score(a.library, history, observation, evidence, self.depth_cap)
                 for a in self.agents
             ]
         )
@@ -363,7 +391,9 @@ class ContextAgent:
             old = decayed(old, scores, self.tau)
             lead = np.maximum(0.0, lead + scores - scores[active])
         familiarity = tuple(float(value) for value in old)
-        since = memory.since + (travel(memory.events[-1]) if memory.events else 0.0)
+        moved = travel(memory.events[-1]) if memory.events else 0.0
+        since, travelled = memory.since + moved, memory.travelled + moved
+        gone = travelled if self.lengths == "total" else since
         standing = memory.standing + 1 if memory.events and stands(memory.events[-1]) else 0
         stand = self._stands[active]
         if self.upper is None:  # any context may take over
@@ -373,7 +403,7 @@ class ContextAgent:
             best = memory.next_context
             switch = (
                 lead[best] > self.threshold
-                or (bool(memory.expected) and since >= self.fraction * memory.expected)
+                or (bool(memory.expected) and gone >= self.fraction * memory.expected)
                 or (stand is not None and standing > STAND_MARGIN * stand)  # past its demos
             )
         else:  # past what the composite demonstrations showed: the active context stays
@@ -385,12 +415,13 @@ class ContextAgent:
             memory,
             familiarity=familiarity,
             since=since,
+            travelled=travelled,
             lead=tuple(float(v) for v in lead),
             standing=standing,
         )
         if not switch:
             return updated
-        switched = self._begin(updated, best, since)
+        switched = self._begin(updated, best, gone)
         # the new context acts from the events as seen
         inner = replace(memory.inner, history=memory.events[-self.agents[best]._history_cap :])
         return replace(switched, inner=inner)
@@ -488,6 +519,7 @@ class ContextAgent:
                     "depth_cap": self.depth_cap,
                     "threshold": self.threshold,
                     "surprise": self.surprise,
+                    "lengths": self.lengths,
                 },
                 "training": self.training,
             },
@@ -534,6 +566,7 @@ class ContextAgent:
                 depth_cap=_optional_float(switching.get("depth_cap")),
                 threshold=float(switching.get("threshold", DEFAULT_THRESHOLD)),
                 surprise=float(switching.get("surprise", DEFAULT_SURPRISE)),
+                lengths=switching.get("lengths", "segment"),
                 training=document["training"],
             )
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
