@@ -87,6 +87,31 @@ def test_train_recognize_and_evaluate_a_context_agent(datasets_path, tmp_path, c
     assert json.loads(capsys.readouterr().out)["episodes"] == 1
 
 
+def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, capsys):
+    record_dataset(protocol.LOAD, "load-v0", episodes=1, seed=0, progress=False)
+    out = tmp_path / "contexts.json"
+    argv = ["train", "load-v0", "--algo", "psl-contexts", "--out", str(out)]
+    settings = ["--fallback", "repeat", "--lengths", "total", "--fraction", "1.0"]
+    assert main([*argv, *settings, "--max-passes", "1"]) == 0
+    agent = ContextAgent.load(out)
+    assert (agent.lengths, agent.fraction) == ("total", 1.0)
+    assert agent.agents[0].fallback == "repeat" and agent.agents[0].training["passes"] == 1
+    capsys.readouterr()
+    out.unlink()
+    for bad, message in (
+        (["--fraction", "0"], "must be above 0"),
+        (["--fraction", "nan"], "must be above 0"),
+        (["--lengths", "miles"], "invalid choice"),
+    ):  # argparse's usage error, before any training
+        with pytest.raises(SystemExit) as caught:
+            main([*argv, *bad])
+        assert caught.value.code == 2 and message in capsys.readouterr().err
+    assert main([*argv, "--max-length", "3"]) == 2 and not out.exists()
+    assert "for --algo psl only" in capsys.readouterr().err
+    plain = ["train", "load-v0", "--out", str(out), "--lengths", "total"]
+    assert main(plain) == 2 and "for --algo psl-contexts only" in capsys.readouterr().err
+
+
 def test_recognize_refuses_what_is_no_context_agent(datasets_path, tmp_path, capsys):
     record_dataset(protocol.LOAD, "load-v0", episodes=1, seed=0, progress=False)
     assert main(["train", "load-v0", "--out", str(tmp_path / "psl.json")]) == 0

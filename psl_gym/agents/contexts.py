@@ -89,6 +89,7 @@ DEFAULT_TAU = 40.0  # stages: the time constant of the familiarity average
 DEFAULT_MARGIN = 0.3  # without an upper layer: familiarity above the active one to take over
 DEFAULT_EVIDENCE = "observations"
 DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context hands over
+MAX_FRACTION = 4.0
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
 DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
 DEFAULT_SWITCH_COST = 10.0  # score a switch costs in segmenting a demonstration (events)
@@ -189,10 +190,10 @@ class ContextAgent:
             raise ValueError(f"{UPPER_START!r} cannot name a context (the upper layer's start)")
         if evidence not in EVIDENCE:
             raise ValueError(f"evidence must be one of {EVIDENCE}, got {evidence!r}")
-        if not tau >= 1 or not 0 <= margin <= 1 or not 0 < fraction <= 4:
+        if not tau >= 1 or not 0 <= margin <= 1 or not 0 < fraction <= MAX_FRACTION:
             raise ValueError(
-                f"need tau >= 1, 0 <= margin <= 1, 0 < fraction <= 4; got {tau}, {margin}, "
-                f"{fraction}"
+                f"need tau >= 1, 0 <= margin <= 1, 0 < fraction <= {MAX_FRACTION:g}; got {tau}, "
+                f"{margin}, {fraction}"
             )
         if lengths not in LENGTHS:
             raise ValueError(f"lengths must be one of {LENGTHS}, got {lengths!r}")

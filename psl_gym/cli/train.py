@@ -14,6 +14,7 @@ import argparse
 import json
 from typing import Any
 
+from psl_gym.agents.contexts import DEFAULT_FRACTION, LENGTHS, MAX_FRACTION
 from psl_gym.agents.encoding import (
     DEFAULT_CLOSE_THRESHOLD,
     DEFAULT_HYSTERESIS,
@@ -46,6 +47,17 @@ def format_statistics(stats: dict[str, Any]) -> str:
             f"passes            {stats['passes']} (last pass predicted {accuracy_text})",
         ]
     )
+
+
+def fraction_argument(text: str) -> float:
+    """A share of the predicted length, checked before any training is spent."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
+    if not 0 < value <= MAX_FRACTION:  # also refuses NaN
+        raise argparse.ArgumentTypeError(f"must be above 0 and at most {MAX_FRACTION:g}")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,6 +125,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MARGIN",
         help="the IR encoder's relative margin (0: plain thresholds); record with the same",
     )
+    contexts = parser.add_argument_group(
+        "psl-contexts (with --target-accuracy, --max-passes, --fallback)"
+    )
+    contexts.add_argument(
+        "--lengths",
+        choices=LENGTHS,
+        default=None,
+        help="the upper layer's segment lengths: each segment's own travel (default) or the "
+        "travel from the episode's start (see psl_gym.agents.contexts)",
+    )
+    contexts.add_argument(
+        "--fraction",
+        type=fraction_argument,
+        default=None,
+        metavar="SHARE",
+        help="share of its predicted length after which a context hands over "
+        f"(default {DEFAULT_FRACTION:g})",
+    )
     parser.add_argument("--json", action="store_true", help="print the statistics as JSON")
 
 
@@ -125,6 +155,11 @@ def run(args: argparse.Namespace) -> int:
     repeated = sorted({d for d in args.datasets if args.datasets.count(d) > 1})
     if repeated:  # each episode would count twice
         raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+    given = [f"--{name}" for name in ("lengths", "fraction") if getattr(args, name) is not None]
+    if args.algo != "psl-contexts" and given:
+        raise CommandError(f"{' and '.join(given)} for --algo psl-contexts only")
+    if args.algo == "psl-contexts" and (args.max_length is not None or args.criterion != "events"):
+        raise CommandError("--max-length and --criterion are for --algo psl only")
     if args.algo != "ppo" and args.env_kwarg:
         # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
         raise CommandError(f"--env-kwarg is for --algo ppo only, not --algo {args.algo}")
@@ -151,7 +186,21 @@ def run(args: argparse.Namespace) -> int:
         if args.algo == "psl-contexts":
             from psl_gym.experiments.recognition import train_contexts
 
-            agent = train_contexts(args.datasets, args.composite, args.out, encoder=encoder)
+            switching = {
+                name: getattr(args, name)
+                for name in ("lengths", "fraction")
+                if getattr(args, name) is not None
+            }
+            agent = train_contexts(
+                args.datasets,
+                args.composite,
+                args.out,
+                encoder=encoder,
+                fallback=args.fallback,
+                target_accuracy=args.target_accuracy,
+                max_passes=args.max_passes,
+                **switching,
+            )
             print(json.dumps({"out": args.out, **agent.statistics()}, default=str))
             return 0
         agent = training.train_psl(
