@@ -183,6 +183,8 @@ def test_a_damaged_file_is_named(tmp_path):
         lambda d: d["contexts"][0].update(observations_after=[[[10, 10], [[10**30] * 8]]]),
         lambda d: d["contexts"][0]["library"]["events"].append([5] * 8),  # levels are 0..2
         lambda d: d.update(env_ids="KheperaLoad-v0"),
+        lambda d: d["switching"].update(lengths="miles"),
+        lambda d: d["switching"].update(lengths=["total"]),  # unhashable: no TypeError escapes
     ],
 )
 def test_a_damaged_field_is_refused_at_load_not_at_the_first_act(tmp_path, damage):
