@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from event_controller_dev import controller_demonstrations
 
+import psl_gym.agents.contexts as contexts
 from psl_gym.agents.psl_agent import demonstration_events
 from psl_gym.cli.common import env_kwarg
 from psl_gym.envs.registration import make_env
@@ -78,8 +79,16 @@ def main() -> None:
     parser.add_argument(
         "--option", action="append", type=env_kwarg, default=[], metavar="NAME=VALUE"
     )
+    parser.add_argument(
+        "--segment-evidence",
+        choices=contexts.EVIDENCE,
+        help="what segmenting a demonstration scores (default: SEGMENT_EVIDENCE)",
+    )
     args = parser.parse_args()
     options = dict(args.option)
+    if args.segment_evidence:  # read by ContextAgent.segment at each call
+        contexts.SEGMENT_EVIDENCE = args.segment_evidence
+    switch_cost = options.get("switch_cost", contexts.DEFAULT_SWITCH_COST)
     agreed, load_first, outcomes = [], 0, []
     for set_index in range(args.sets):
         seeds = [
@@ -96,7 +105,10 @@ def main() -> None:
         if args.mode == "segments":
             events = demonstration_events(demos, agent.encoder)
             for index in split_demonstrations(demos)[1]:
-                labels = [agent.contexts[label] for label in agent.segment(events[index])]
+                labels = [
+                    agent.contexts[label]
+                    for label in agent.segment(events[index], switch_cost=switch_cost)
+                ]
                 truth = stage_sub_tasks(protocol.DELIVERY, demos.episodes[index].infos)
                 truth = truth[: len(labels)]
                 agreed.append(float(np.mean([a == b for a, b in zip(labels, truth, strict=False)])))
