@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from psl_gym.cli.common import env_kwarg
+from psl_gym.cli.common import add_kwargs_argument
 from psl_gym.data.datasets import Demonstrations
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import fit_contexts, recognize_demonstrations
@@ -56,13 +56,11 @@ def main() -> None:
     parser.add_argument("--held-out", type=int, default=6, help="Task 4 demos to recognize")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--layouts", choices=("development", "test"), default="development")
-    parser.add_argument(
+    add_kwargs_argument(
+        parser,
         "--option",
-        action="append",
-        type=env_kwarg,
-        default=[],
-        metavar="NAME=VALUE",
-        help="a ContextAgent option (JSON, or a word: evidence=events; null: none), repeatable",
+        "a ContextAgent option (JSON, or a word: evidence=events; null: none), repeatable",
+        "NAME=VALUE",
     )
     args = parser.parse_args()
     options = dict(args.option)

@@ -16,7 +16,7 @@ import argparse
 import json
 
 import numpy as np
-from event_controller_dev import controller_demonstrations, summary
+from event_controller_dev import set_demonstrations, summary
 
 from psl_gym.agents.psl_agent import EnvMemory
 from psl_gym.envs.khepera import normalized_action
@@ -58,14 +58,7 @@ def main() -> None:
     args = parser.parse_args()
     outcomes: dict[str, list] = {"oracle, fresh": [], "oracle, carried": [], "recognition": []}
     for set_index in range(args.sets):
-        seeds = [
-            (task, protocol.demonstration_seeds(task, set_index, count, args.seed))
-            for task, count in protocol.training_demonstrations(protocol.DELIVERY)
-        ]
-        if args.source == "controller":
-            demos = controller_demonstrations(seeds)
-        else:
-            demos = benchmark.demonstrations(seeds)
+        demos = set_demonstrations(protocol.DELIVERY, set_index, args.seed, args.source)
         agent = fit_contexts(demos)
         layouts = protocol.layout_seeds(
             protocol.DELIVERY, set_index, args.layouts, args.seed, kind="development"

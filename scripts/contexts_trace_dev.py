@@ -21,11 +21,11 @@ import json
 from typing import Any
 
 import numpy as np
-from event_controller_dev import controller_demonstrations
+from event_controller_dev import set_demonstrations
 
 import psl_gym.agents.contexts as contexts
 from psl_gym.agents.psl_agent import demonstration_events
-from psl_gym.cli.common import env_kwarg
+from psl_gym.cli.common import add_kwargs_argument
 from psl_gym.envs.registration import make_env
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import (
@@ -76,9 +76,7 @@ def main() -> None:
     parser.add_argument("--sets", type=int, default=3)
     parser.add_argument("--layouts", type=int, default=20, help="rollouts: per set")
     parser.add_argument("--seed", type=int, default=0, help="run seed: other sets and layouts")
-    parser.add_argument(
-        "--option", action="append", type=env_kwarg, default=[], metavar="NAME=VALUE"
-    )
+    add_kwargs_argument(parser, "--option", "a ContextAgent setting (JSON)", "NAME=VALUE")
     parser.add_argument(
         "--segment-evidence",
         choices=contexts.EVIDENCE,
@@ -91,14 +89,7 @@ def main() -> None:
     switch_cost = options.get("switch_cost", contexts.DEFAULT_SWITCH_COST)
     agreed, load_first, outcomes = [], 0, []
     for set_index in range(args.sets):
-        seeds = [
-            (task, protocol.demonstration_seeds(task, set_index, count, args.seed))
-            for task, count in protocol.training_demonstrations(protocol.DELIVERY)
-        ]
-        if args.source == "controller":
-            demos = controller_demonstrations(seeds)
-        else:
-            demos = benchmark.demonstrations(seeds)
+        demos = set_demonstrations(protocol.DELIVERY, set_index, args.seed, args.source)
         agent = fit_contexts(demos, **options)
         segments = agent.training["upper"]["segments"]
         load_first += bool(segments) and segments[0][0] == protocol.LOAD

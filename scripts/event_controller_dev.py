@@ -24,7 +24,7 @@ from collections import Counter
 import numpy as np
 
 from psl_gym.agents.encoding import CLOSE, FAR, MEDIUM, EventEncoder
-from psl_gym.cli.common import env_kwarg
+from psl_gym.cli.common import add_kwargs_argument
 from psl_gym.data.datasets import Demonstrations
 from psl_gym.envs.commands import COMMANDS
 from psl_gym.envs.registration import make_env
@@ -197,6 +197,20 @@ def controller_demonstrations(seeds_by_env) -> Demonstrations:
     return benchmark.demonstrations(seeds_by_env, lambda env_id, env: CONTROLLERS[env_id]())
 
 
+def set_demonstrations(
+    env_id: str, set_index: int, run_seed: int, source: str = "controller"
+) -> Demonstrations:
+    """A set's paper-scale demonstrations for ``env_id`` (Task 4: Tasks 1-3's and its own), by
+    the controllers or (``source="teacher"``) by the scripted teacher."""
+    seeds = [
+        (task, protocol.demonstration_seeds(task, set_index, count, run_seed))
+        for task, count in protocol.training_demonstrations(env_id)
+    ]
+    if source == "controller":
+        return controller_demonstrations(seeds)
+    return benchmark.demonstrations(seeds)
+
+
 def learners(
     env_id: str, set_index: int, run_seed: int, options: dict | None = None
 ) -> tuple[dict[str, object], dict]:
@@ -204,11 +218,7 @@ def learners(
     demonstrations of a set, and the two-layer agent's recognition of held-out controller
     episodes (development layout seeds) against their phases. ``options``: the two-layer
     agent's (``ContextAgent`` settings)."""
-    seeds = [
-        (task, protocol.demonstration_seeds(task, set_index, count, run_seed))
-        for task, count in protocol.training_demonstrations(env_id)
-    ]
-    demos = controller_demonstrations(seeds)
+    demos = set_demonstrations(env_id, set_index, run_seed)
     players: dict[str, object] = {"psl": fit_psl(demos)}
     recognition = {}
     if env_id == protocol.DELIVERY:
@@ -249,13 +259,11 @@ def main() -> None:
         action="store_true",
         help="also train PSL (Task 4: and the two-layer agent) on the controllers' demonstrations",
     )
-    parser.add_argument(
+    add_kwargs_argument(
+        parser,
         "--option",
-        action="append",
-        type=env_kwarg,
-        default=[],
-        metavar="NAME=VALUE",
-        help="with --psl on Task 4: a two-layer agent setting (JSON), repeatable",
+        "with --psl on Task 4: a two-layer agent setting (JSON), repeatable",
+        "NAME=VALUE",
     )
     args = parser.parse_args()
     controller = CONTROLLERS[args.env_id](args.side_level, args.cruise)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from psl_gym.cli.common import env_kwarg
+from psl_gym.cli.common import add_kwargs_argument
 from psl_gym.experiments import benchmark, protocol
 
 
@@ -26,12 +26,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="run seed: other sets and layouts")
     parser.add_argument("--layouts", choices=("development", "test"), default="development")
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument(
-        "--encoder", action="append", type=env_kwarg, default=[], metavar="FIELD=VALUE"
-    )
-    parser.add_argument(
-        "--option", action="append", type=env_kwarg, default=[], metavar="NAME=VALUE"
-    )
+    add_kwargs_argument(parser, "--encoder", "an EventEncoder field", "FIELD=VALUE")
+    add_kwargs_argument(parser, "--option", "an agent option (JSON)", "NAME=VALUE")
     args = parser.parse_args()
     options = dict(args.option)
     if args.encoder:

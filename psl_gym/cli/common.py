@@ -76,14 +76,19 @@ def env_kwarg(text: str) -> tuple[str, Any]:
         return key, value
 
 
-def add_env_kwargs_argument(parser: argparse.ArgumentParser) -> None:
+def add_kwargs_argument(parser: Any, flag: str, help: str, metavar: str = "KEY=VALUE") -> None:
+    """A repeatable ``flag key=value`` (parsed by :func:`env_kwarg`) collected into a list of
+    pairs; ``parser`` may be an argument group."""
     parser.add_argument(
+        flag, action="append", type=env_kwarg, default=[], metavar=metavar, help=help
+    )
+
+
+def add_env_kwargs_argument(parser: argparse.ArgumentParser) -> None:
+    add_kwargs_argument(
+        parser,
         "--env-kwarg",
-        action="append",
-        type=env_kwarg,
-        default=[],
-        metavar="KEY=VALUE",
-        help="keyword argument for the env (value parsed as JSON if possible); repeatable",
+        "keyword argument for the env (value parsed as JSON if possible); repeatable",
     )
 
 
