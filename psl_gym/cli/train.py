@@ -155,9 +155,14 @@ def run(args: argparse.Namespace) -> int:
     repeated = sorted({d for d in args.datasets if args.datasets.count(d) > 1})
     if repeated:  # each episode would count twice
         raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
-    given = [f"--{name}" for name in ("lengths", "fraction") if getattr(args, name) is not None]
-    if args.algo != "psl-contexts" and given:
-        raise CommandError(f"{' and '.join(given)} for --algo psl-contexts only")
+    switching = {  # the two-layer agent's settings given on the command line
+        name: getattr(args, name)
+        for name in ("lengths", "fraction")
+        if getattr(args, name) is not None
+    }
+    if args.algo != "psl-contexts" and switching:
+        flags = " and ".join(f"--{name}" for name in switching)
+        raise CommandError(f"{flags} for --algo psl-contexts only")
     if args.algo == "psl-contexts" and (args.max_length is not None or args.criterion != "events"):
         raise CommandError("--max-length and --criterion are for --algo psl only")
     if args.algo != "ppo" and args.env_kwarg:
@@ -186,11 +191,6 @@ def run(args: argparse.Namespace) -> int:
         if args.algo == "psl-contexts":
             from psl_gym.experiments.recognition import train_contexts
 
-            switching = {
-                name: getattr(args, name)
-                for name in ("lengths", "fraction")
-                if getattr(args, name) is not None
-            }
             agent = train_contexts(
                 args.datasets,
                 args.composite,
