@@ -30,6 +30,8 @@ def main() -> None:
     add_kwargs_argument(parser, "--option", "an agent option (JSON)", "NAME=VALUE")
     args = parser.parse_args()
     options = dict(args.option)
+    if "fallback" in options and args.agent == "psl":  # the agent's name carries it
+        parser.error("the fallback is in the agent's name: --agent psl-repeat or psl-stop")
     if args.encoder:
         options["encoder"] = dict(args.encoder)
     jobs = benchmark.plan(

@@ -241,16 +241,26 @@ class ContextAgent:
         *,
         target_accuracy: float = TARGET_ACCURACY,
         max_passes: int = MAX_PASSES,
+        criterion: str = "events",
+        max_length: int | None = None,
         fallback: str = DEFAULT_FALLBACK,
         switch_cost: float = DEFAULT_SWITCH_COST,
         **options: Any,
     ) -> ContextAgent:
-        """Train one library per context on its event sequences, then the upper layer on the
-        composite sequences as the forward models segment them (no labels)."""
+        """Train one library per context on its event sequences (to the criterion of
+        :meth:`PSLAgent.fit`, bodies of at most ``max_length`` events), then the upper layer on
+        the composite sequences as the forward models segment them (no labels)."""
         agents = {}
         for name, sequences in contexts.items():
-            agent = PSLAgent(fallback=fallback, encoder=options.get("encoder"))
-            agent.fit(sequences, target_accuracy=target_accuracy, max_passes=max_passes)
+            agent = PSLAgent(
+                PSL(max_length=max_length), fallback=fallback, encoder=options.get("encoder")
+            )
+            agent.fit(
+                sequences,
+                target_accuracy=target_accuracy,
+                max_passes=max_passes,
+                criterion=criterion,
+            )
             agent.training["episodes"] = len(sequences)
             agent.training["longest_stand"] = max(map(longest_stand, sequences), default=0)
             agents[name] = agent

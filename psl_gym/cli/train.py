@@ -125,9 +125,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MARGIN",
         help="the IR encoder's relative margin (0: plain thresholds); record with the same",
     )
-    contexts = parser.add_argument_group(
-        "psl-contexts (with --target-accuracy, --max-passes, --fallback)"
-    )
+    contexts = parser.add_argument_group("psl-contexts (with every psl option above)")
     contexts.add_argument(
         "--lengths",
         choices=LENGTHS,
@@ -163,8 +161,6 @@ def run(args: argparse.Namespace) -> int:
     if args.algo != "psl-contexts" and switching:
         flags = " and ".join(f"--{name}" for name in switching)
         raise CommandError(f"{flags} for --algo psl-contexts only")
-    if args.algo == "psl-contexts" and (args.max_length is not None or args.criterion != "events"):
-        raise CommandError("--max-length and --criterion are for --algo psl only")
     if args.algo != "ppo" and args.env_kwarg:
         # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
         raise CommandError(f"--env-kwarg is for --algo ppo only, not --algo {args.algo}")
@@ -199,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
                 fallback=args.fallback,
                 target_accuracy=args.target_accuracy,
                 max_passes=args.max_passes,
+                criterion=args.criterion,
+                max_length=args.max_length,
                 **switching,
             )
             print(json.dumps({"out": args.out, **agent.statistics()}, default=str))

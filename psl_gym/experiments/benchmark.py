@@ -53,24 +53,36 @@ def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float
 # ------------------------------------------------------------------ agents
 
 
+def _encoder(fields: dict[str, float] | None) -> Any:
+    """The EventEncoder with ``fields`` differing from its defaults (None: the default)."""
+    from psl_gym.agents.encoding import EventEncoder
+
+    return None if fields is None else EventEncoder(**fields)
+
+
 def _psl_trainer(fallback: str) -> Callable[..., Any]:
     def train(
         demos: Demonstrations, encoder: dict[str, float] | None = None, **options: Any
     ) -> Any:
         """``encoder``: the EventEncoder's fields that differ from its defaults."""
-        from psl_gym.agents.encoding import EventEncoder
         from psl_gym.experiments.training import fit_psl
 
-        events = None if encoder is None else EventEncoder(**encoder)
-        return fit_psl(demos, fallback=fallback, encoder=events, **options)
+        return fit_psl(demos, fallback=fallback, encoder=_encoder(encoder), **options)
 
     return train
 
 
-def _contexts_trainer(demos: Demonstrations, fallback: str = "nearest", **_: Any) -> Any:
+def _contexts_trainer(
+    demos: Demonstrations,
+    fallback: str = "nearest",
+    encoder: dict[str, float] | None = None,
+    **options: Any,
+) -> Any:
+    """The PSL family's options (the libraries' training, the encoder) and the context
+    agent's own (``lengths``, ``fraction``, ...)."""
     from psl_gym.experiments.recognition import fit_contexts
 
-    return fit_contexts(demos, fallback=fallback)
+    return fit_contexts(demos, fallback=fallback, encoder=_encoder(encoder), **options)
 
 
 def _bc_trainer(demos: Demonstrations, **options: Any) -> Any:
