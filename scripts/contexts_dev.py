@@ -4,7 +4,8 @@ the final figures, on which nothing is chosen).
 For each demonstration set: the time to train all four agents (Tasks 1-3: one context each;
 Task 4: Tasks 1-3 as contexts, its demonstration for the upper layer), recognition by the
 Task 4 agent of held-out teacher demonstrations (development layout seeds) against the phases:
-of Task 4, and of Tasks 1-3 after their first 2 s; and the cost of an act at Task 4 size
+of Task 4, and of Tasks 1-3 after their first 2 s, online and offline (with hindsight); and the
+cost of an act at Task 4 size
 against single-library PSL trained on the same demonstrations, both replaying the
 observations of one Task 4 teacher episode, in the same run.
 
@@ -89,13 +90,14 @@ def main() -> None:
             ]
         )
         recognition = recognize_demonstrations(agent, held)
-        parts = {}
+        hindsight = recognize_demonstrations(agent, held, offline=True)
+        parts, parts_offline = {}, {}
         for task in (protocol.LOAD, protocol.CORRIDOR, protocol.UNLOAD):
             seeds = protocol.layout_seeds(task, set_index, args.held_out, kind=args.layouts)
             alone = benchmark.demonstrations([(task, tuple(seeds))])
-            parts[task.removeprefix("Khepera")] = round(
-                recognize_demonstrations(agent, alone, after_s=2.0)["accuracy"], 3
-            )
+            for labels, offline in ((parts, False), (parts_offline, True)):
+                report = recognize_demonstrations(agent, alone, after_s=2.0, offline=offline)
+                labels[task.removeprefix("Khepera")] = round(report["accuracy"], 3)
         single = fit_psl(demos)
         observations = np.stack(held.episodes[0].observations)
         contexts_us = act_cost_us(agent, observations, args.repeats)
@@ -109,6 +111,12 @@ def main() -> None:
                 for task, value in recognition["per_context"].items()
             },
             "tasks_1_3_after_2s": parts,
+            "offline": round(hindsight["accuracy"], 4),
+            "offline_per_context": {
+                task.removeprefix("Khepera"): round(value["accuracy"], 3)
+                for task, value in hindsight["per_context"].items()
+            },
+            "offline_tasks_1_3_after_2s": parts_offline,
             "upper_segments": agent.training["upper"]["segments"],
             "act_us_contexts": round(contexts_us, 1),
             "act_us_psl": round(single_us, 1),
@@ -122,6 +130,13 @@ def main() -> None:
                 "mean_recognition": round(float(np.mean([r["recognition"] for r in rows])), 4),
                 "mean_tasks_1_3_after_2s": round(
                     float(np.mean([v for r in rows for v in r["tasks_1_3_after_2s"].values()])), 4
+                ),
+                "mean_offline": round(float(np.mean([r["offline"] for r in rows])), 4),
+                "mean_offline_tasks_1_3_after_2s": round(
+                    float(
+                        np.mean([v for r in rows for v in r["offline_tasks_1_3_after_2s"].values()])
+                    ),
+                    4,
                 ),
                 "max_train_all_four_s": max(r["train_all_four_s"] for r in rows),
                 "mean_act_us_contexts": round(

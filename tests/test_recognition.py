@@ -6,11 +6,13 @@ import json
 import pytest
 
 from psl_gym.agents.contexts import ContextAgent
+from psl_gym.agents.psl_agent import demonstration_events
 from psl_gym.cli import main
-from psl_gym.data.datasets import Demonstrations
+from psl_gym.data.datasets import Demonstrations, load_demonstrations
 from psl_gym.experiments import protocol
 from psl_gym.experiments.recognition import (
     PHASE_SUB_TASKS,
+    recognize_demonstrations,
     split_demonstrations,
     stage_sub_tasks,
 )
@@ -82,6 +84,16 @@ def test_train_recognize_and_evaluate_a_context_agent(datasets_path, tmp_path, c
     assert saved["format"] == "psl-gym-recognition" and len(saved["episodes"]) == 4
     assert sum(len(e["contexts"]) for e in saved["episodes"]) == report["stages"]
 
+    hindsight_dir = tmp_path / "hindsight"
+    assert main([*argv, "--offline", "--out", str(hindsight_dir)]) == 0
+    offline = json.loads(capsys.readouterr().out)
+    assert set(offline) == set(report) and offline["stages"] == report["stages"]
+    saved = json.loads((hindsight_dir / "recognition.json").read_text())
+    sequences = demonstration_events(load_demonstrations(["load-v0", "unload-v0"]), agent.encoder)
+    assert saved["offline"] and [e["contexts"] for e in saved["episodes"]] == [
+        [agent.contexts[label] for label in agent.segment(sequence)] for sequence in sequences
+    ]
+
     argv = ["evaluate", protocol.LOAD, "--agent", str(agent_file), "--episodes", "1", "--json"]
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out)["episodes"] == 1
@@ -106,8 +118,10 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
         with pytest.raises(SystemExit) as caught:
             main([*argv, *bad])
         assert caught.value.code == 2 and message in capsys.readouterr().err
-    assert main([*argv, "--max-length", "3"]) == 2 and not out.exists()
-    assert "for --algo psl only" in capsys.readouterr().err
+    assert main([*argv, "--max-length", "3", "--criterion", "actions", "--max-passes", "2"]) == 0
+    capsys.readouterr()
+    library = ContextAgent.load(out).agents[0]  # the libraries' training settings arrive too
+    assert library.statistics()["max_length"] <= 3 and library.training["criterion"] == "actions"
     plain = ["train", "load-v0", "--out", str(out), "--lengths", "total"]
     assert main(plain) == 2 and "for --algo psl-contexts only" in capsys.readouterr().err
 
@@ -132,6 +146,13 @@ def test_the_benchmark_has_the_two_layer_agent_without_its_fallback_too():
         assert isinstance(agent, ContextAgent) and len(agent.contexts) == 2
         assert {context.fallback for context in agent.agents} == {fallback}
     assert benchmark.check_agent("psl-contexts-repeat") == "psl-contexts-repeat"
+    # the PSL family's options (reproduce's --hysteresis, --max-passes) and its own arrive
+    settings = {"encoder": {"hysteresis": 0.0}, "max_passes": 1, "lengths": "total"}
+    agent = benchmark.TRAINED_AGENTS["psl-contexts"](demos, **settings)
+    assert agent.encoder.hysteresis == 0.0 and agent.lengths == "total"
+    assert {context.training["passes"] for context in agent.agents} == {1}
+    with pytest.raises(TypeError, match="miles"):
+        benchmark.TRAINED_AGENTS["psl-contexts"](demos, miles=3)
 
 
 def test_recognition_scores_after_the_first_seconds_only():
@@ -146,3 +167,25 @@ def test_recognition_scores_after_the_first_seconds_only():
     assert later["episodes"] == every["episodes"]  # labelled all the same
     with pytest.raises(ValueError, match="after_s"):
         recognize_demonstrations(agent, demos, after_s=-1)
+
+
+def _stages(actions_and_views):
+    """A stage sequence (y0, u1, y1, ...) from a start view and (action, view) pairs."""
+    events = [(0,) * 8]
+    for action, view in actions_and_views:
+        events += [action, view]
+    return events
+
+
+def test_offline_recognition_labels_an_episode_with_hindsight():
+    # both behaviours begin alike; only later does the episode show it is "b"'s
+    shared = [((5, 5), (0,) * 8)] * 6
+    a = _stages([*shared, *[((5, 5), (1,) * 8)] * 40])
+    b = _stages([*shared, *[((0, 0), (2,) * 8)] * 40])
+    agent = ContextAgent.fit({"a": [a] * 3, "b": [b] * 3})
+    online, offline = agent.recognize(b), agent.segment(b)
+    assert offline == [1] * len(offline)  # "b" from the first stage: hindsight
+    assert online[:7] == [0] * 7 and online[-1] == 1  # the start context until "b" shows
+    demos = Demonstrations([], [], [], None, None)
+    for flag in (False, True):  # no episodes: nothing scored either way
+        assert recognize_demonstrations(agent, demos, offline=flag)["stages"] == 0

@@ -4,7 +4,9 @@
 dataset, recognizes at each stage the context (one per demonstrated behaviour, see
 ``psl-gym train --algo psl-contexts``) whose forward model explains the recent events best, as
 the agent does while it drives, and, where the episodes carry the simulator's phases, scores
-the labels against the sub-task each phase belongs to. ``--json`` prints
+the labels against the sub-task each phase belongs to. ``--offline`` labels each episode with
+hindsight instead (the whole episode at once, the demonstrator's actions as evidence too: the
+segmentation that teaches the upper layer). ``--json`` prints
 ``{"accuracy": x, "stages": n, "per_context": {...}}``; ``--out DIR`` writes every stage's label
 to ``DIR/recognition.json``.
 """
@@ -27,6 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agent", required=True, metavar="FILE", help="a context agent file")
     parser.add_argument("--json", action="store_true", help="print the scores as JSON")
     parser.add_argument("--out", metavar="DIR", help="write every stage's label here")
+    parser.add_argument(
+        "--offline",
+        action="store_true",
+        help="label each whole episode with hindsight, not stage by stage as the agent drives",
+    )
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -47,11 +54,16 @@ def run(args: argparse.Namespace) -> int:
     with user_errors():
         agent = ContextAgent.load(args.agent)
         demos = load_demonstrations(args.datasets)
-        report = recognize_demonstrations(agent, demos)
+        report = recognize_demonstrations(agent, demos, offline=args.offline)
         if args.out:
             write_json_atomic(
                 Path(args.out) / "recognition.json",
-                {"agent": args.agent, "datasets": args.datasets, **report},
+                {
+                    "agent": args.agent,
+                    "datasets": args.datasets,
+                    "offline": args.offline,
+                    **report,
+                },
                 file_format=RESULT_FORMAT,
                 version=RESULT_VERSION,
             )

@@ -216,13 +216,18 @@ def stage_sub_tasks(env_id: str, infos: Any) -> list[str | None]:
 
 
 def recognize_demonstrations(
-    agent: ContextAgent, demos: Demonstrations, *, after_s: float = 0.0
+    agent: ContextAgent, demos: Demonstrations, *, after_s: float = 0.0, offline: bool = False
 ) -> dict[str, Any]:
     """Every stage of every episode labelled with the recognized context, and where the
     episodes carry phases, scored against them: ``{"accuracy", "stages", "per_context",
     "episodes"}`` (``per_context``: per sub-task by the phases, its stages and the share
     recognized as it). The first ``after_s`` seconds of each episode are labelled but not
-    scored (recognition needs a few stages of evidence)."""
+    scored (recognition needs a few stages of evidence).
+
+    Online (the default), each stage is labelled as the agent would while driving, from the
+    stages before it (:meth:`ContextAgent.recognize`). ``offline`` labels a recorded episode
+    with hindsight: the segmentation that teaches the upper layer (:meth:`ContextAgent.segment`,
+    the whole episode, the demonstrator's actions as evidence too, no upper layer)."""
     if not 0 <= after_s < math.inf:
         raise ValueError(f"after_s must be a finite number of seconds >= 0, got {after_s}")
     skip = round(after_s / STAGE_DURATION_S)
@@ -236,7 +241,7 @@ def recognize_demonstrations(
     per: dict[str, list[int]] = {}
     episodes = []
     for episode, sequence, env_id in zip(demos.episodes, sequences, env_ids, strict=True):
-        labels = agent.recognize(sequence)
+        labels = agent.segment(sequence) if offline else agent.recognize(sequence)
         truth = stage_sub_tasks(env_id, episode.infos)[: len(labels)]
         names = [agent.contexts[label] for label in labels]
         for label, task in zip(labels[skip:], truth[skip:], strict=False):

@@ -414,7 +414,8 @@ def train_set0_agents(run: Run) -> str:
 def recognition(run: Run) -> str:
     """The two-layer agent trained on set 0's datasets (Tasks 1-3 its contexts, Task 4's
     demonstration its upper layer), recognizing held-out teacher demonstrations recorded on
-    set 0's test layouts: the share of stages per sub-task (by the simulator's phases)."""
+    set 0's test layouts: the share of stages per sub-task (by the simulator's phases), as the
+    agent recognizes them while driving (online) and with hindsight (offline)."""
     from psl_gym.experiments.benchmark import demonstrations
     from psl_gym.experiments.recognition import recognize_demonstrations, train_contexts
 
@@ -425,25 +426,32 @@ def recognition(run: Run) -> str:
         run.out_dir / "delivery-contexts.agent.json.gz",
         encoder=run.options.encoder(),
         fallback=run.options.fallback,
+        target_accuracy=run.options.target_accuracy,
+        max_passes=run.options.max_passes,
+        criterion=run.options.criterion,
     )
     run.context_agent = agent
     count = min(RECOGNITION_DEMONSTRATIONS, run.scale.rollouts)
     lines = [
-        "| Demonstrations | Sub-task (phases) | Stages | Recognized as it |",
-        "|---|---|---|---|",
+        "| Demonstrations | Sub-task (phases) | Stages | Recognized as it: online | offline |",
+        "|---|---|---|---|---|",
     ]
     for task in TASKS:
         held = demonstrations([(task, tuple(run.layouts(task, count)))])
         after_s = 0.0 if task == DELIVERY else RECOGNITION_AFTER_S
         report = recognize_demonstrations(agent, held, after_s=after_s)
+        hindsight = recognize_demonstrations(agent, held, after_s=after_s, offline=True)
         scored = f"{TASK_LABELS[task]} ({count}" + (f", after {after_s:g} s)" if after_s else ")")
-        for sub_task, row in report["per_context"].items():
-            lines.append(
-                f"| {scored} | {TASK_LABELS[sub_task]} | {row['stages']} | "
-                f"{percent(row['accuracy'])} |"
-            )
+        rows = [(TASK_LABELS[sub_task], row) for sub_task, row in report["per_context"].items()]
+        offline = [hindsight["per_context"][sub_task] for sub_task in report["per_context"]]
         if task == DELIVERY:
-            lines.append(f"| {scored} | all | {report['stages']} | {percent(report['accuracy'])} |")
+            rows.append(("all", {"stages": report["stages"], "accuracy": report["accuracy"]}))
+            offline.append({"accuracy": hindsight["accuracy"]})
+        for (label, row), later in zip(rows, offline, strict=True):
+            lines.append(
+                f"| {scored} | {label} | {row['stages']} | {percent(row['accuracy'])} | "
+                f"{percent(later['accuracy'])} |"
+            )
     return "\n".join(lines)
 
 
