@@ -8,6 +8,7 @@ also played with its own recognition. Demonstrations by the scripted teacher or 
 hand-written controllers of ``scripts/event_controller_dev.py``; development layouts only.
 
     PYTHONPATH=. python3 scripts/contexts_oracle_dev.py --source controller --sets 3 --seed 1
+    PYTHONPATH=. python3 scripts/contexts_oracle_dev.py --option switch_cost=20   # a variant
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from event_controller_dev import set_demonstrations, summary
 
 from psl_gym.agents.psl_agent import EnvMemory
+from psl_gym.cli.common import add_kwargs_argument
 from psl_gym.envs.khepera import normalized_action
 from psl_gym.envs.registration import make_env
 from psl_gym.experiments import benchmark, protocol
@@ -55,11 +57,12 @@ def main() -> None:
     parser.add_argument("--sets", type=int, default=3)
     parser.add_argument("--layouts", type=int, default=20, help="per set")
     parser.add_argument("--seed", type=int, default=0, help="run seed: other sets and layouts")
+    add_kwargs_argument(parser, "--option", "a fit_contexts option (JSON)", "NAME=VALUE")
     args = parser.parse_args()
     outcomes: dict[str, list] = {"oracle, fresh": [], "oracle, carried": [], "recognition": []}
     for set_index in range(args.sets):
         demos = set_demonstrations(protocol.DELIVERY, set_index, args.seed, args.source)
-        agent = fit_contexts(demos)
+        agent = fit_contexts(demos, **dict(args.option))
         layouts = protocol.layout_seeds(
             protocol.DELIVERY, set_index, args.layouts, args.seed, kind="development"
         )
