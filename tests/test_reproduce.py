@@ -81,6 +81,7 @@ def test_the_recognition_section_scores_the_two_layer_agent_of_set_0(quick_run):
     assert len(agent.contexts) == 3 and agent.upper is not None
     section = (out / "report.md").read_text().split("## Recognition")[1].split("\n## ")[0]
     assert "| Task 4 (2) | all |" in section
+    assert "| Recognized as it: online | offline |" in section  # and with hindsight
     for task in ("Task 1 (2, after 2 s)", "Task 2 (2, after 2 s)", "Task 3 (2, after 2 s)"):
         assert f"| {task} |" in section
 
