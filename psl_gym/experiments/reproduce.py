@@ -144,8 +144,10 @@ def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
         f"{scale.curve_rollouts} test layouts per set.",
         "recognition": "The two-layer agent of set 0 (`delivery-contexts.agent.json.gz`: "
         "Tasks 1-3's datasets its contexts, Task 4's its upper layer, unlabelled) labels every "
-        "stage of teacher demonstrations recorded on set 0's test layouts, online as it acts; "
-        "a stage counts where the label is the sub-task the simulator's phase belongs to. "
+        "stage of teacher demonstrations recorded on set 0's test layouts, online as it acts "
+        "and offline, with hindsight (`psl-gym recognize --offline`: the whole episode "
+        "segmented at once); a stage counts where the label is the sub-task the simulator's "
+        "phase belongs to. "
         "Tasks 1-3 from their first 2 s on.",
         "coaching": "![coaching against demonstrations](coaching.png)\n\nEach point pooled "
         f"over {scale.coaching_runs} independent runs (demonstration sets), "
