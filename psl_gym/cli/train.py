@@ -184,34 +184,23 @@ def run(args: argparse.Namespace) -> int:
             encoder = EventEncoder(args.medium_threshold, args.close_threshold, args.hysteresis)
         except ValueError as exc:
             raise InputError(str(exc)) from None
+        libraries = {  # how every PSL library is trained, one library or one per context
+            "encoder": encoder,
+            "fallback": args.fallback,
+            "target_accuracy": args.target_accuracy,
+            "max_passes": args.max_passes,
+            "criterion": args.criterion,
+            "max_length": args.max_length,
+        }
         if args.algo == "psl-contexts":
             from psl_gym.experiments.recognition import train_contexts
 
             agent = train_contexts(
-                args.datasets,
-                args.composite,
-                args.out,
-                encoder=encoder,
-                fallback=args.fallback,
-                target_accuracy=args.target_accuracy,
-                max_passes=args.max_passes,
-                criterion=args.criterion,
-                max_length=args.max_length,
-                **switching,
+                args.datasets, args.composite, args.out, **libraries, **switching
             )
             print(json.dumps({"out": args.out, **agent.statistics()}, default=str))
             return 0
-        agent = training.train_psl(
-            args.datasets,
-            args.out,
-            env_id=args.env,
-            encoder=encoder,
-            target_accuracy=args.target_accuracy,
-            max_passes=args.max_passes,
-            max_length=args.max_length,
-            criterion=args.criterion,
-            fallback=args.fallback,
-        )
+        agent = training.train_psl(args.datasets, args.out, env_id=args.env, **libraries)
     stats = agent.statistics()
     if args.json:
         print(json.dumps({"out": args.out, "datasets": args.datasets, **stats}))
