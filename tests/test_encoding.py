@@ -15,7 +15,7 @@ from psl_gym.agents.encoding import (
     action_event,
     is_action_event,
 )
-from psl_gym.envs.khepera import native_speeds
+from psl_gym.envs.khepera import native_speeds, normalized_action
 
 readings = st.lists(st.floats(0, 1023, allow_nan=False), min_size=8, max_size=8)
 
@@ -123,6 +123,36 @@ def test_an_episode_is_encoded_in_order_as_the_agent_encodes_stage_by_stage(rows
     assert [tuple(row) for row in encoder.sequence_levels(rows).tolist()] == stepwise
     events = encoder.episode_events(rows, np.zeros((len(rows) - 1, 2)), max_speed=20)
     assert events[0::2] == stepwise
+
+
+@given(
+    readings,
+    st.lists(st.sampled_from([FAR, MEDIUM, CLOSE]), min_size=8, max_size=8),
+    st.sampled_from([0.0, 0.05, 0.1, 0.15]),
+)
+def test_one_observation_is_encoded_as_the_vectorised_levels(values, before, margin):
+    # observation_event is plain Python for speed; observation_levels is the numpy rule
+    encoder = EventEncoder(hysteresis=margin)
+    for previous in (None, tuple(before), np.array(before)):
+        event = encoder.observation_event(values, previous)
+        assert event == tuple(encoder.observation_levels(values, previous).tolist())
+        assert all(type(level) is int for level in event)
+
+
+def test_previous_levels_of_the_wrong_length_are_refused():
+    with pytest.raises(ValueError, match="previous levels"):
+        EventEncoder(hysteresis=0.1).observation_event([0] * 8, previous=(FAR,) * 7)
+
+
+@pytest.mark.parametrize("max_speed", [1, 7, 12, 20, 127])
+def test_normalized_actions_are_the_float32_quotients_and_map_back(max_speed):
+    for left in range(-2 * max_speed, 2 * max_speed + 1):
+        for right in (-max_speed, -1, 0, 3, max_speed):
+            action = normalized_action((left, right), max_speed)
+            exact = np.clip(np.asarray((left, right), dtype=np.float32) / max_speed, -1.0, 1.0)
+            assert action.dtype == np.float32 and action.tolist() == exact.tolist()
+            if abs(left) <= max_speed and abs(right) <= max_speed:
+                assert native_speeds(action, max_speed) == (left, right)
 
 
 @pytest.mark.parametrize("margin", [-0.1, 1.0, 0.5, float("nan")])

@@ -346,18 +346,18 @@ class ContextAgent:
 
     def _scores(
         self, history: Sequence[Event], observation: Event, evidence: str | None = None
-    ) -> np.ndarray:
+    ) -> list[float]:
         """Each context's score for the observation after ``history`` (which ends with the
         action taken) and, for ``"events"``, for that action after the history before it."""
         evidence = evidence or self.evidence
-        scores = np.array(
-            [
-                forward_score(a.library, history, observation, evidence, self.depth_cap)
-                for a in self.agents
-            ]
-        )
-        best = scores.max()
-        return scores / best if self.depth_cap is not None and best > 0 else scores
+        scores = [
+            forward_score(a.library, history, observation, evidence, self.depth_cap)
+            for a in self.agents
+        ]
+        best = max(scores)
+        if self.depth_cap is not None and best > 0:
+            return [score / best for score in scores]
+        return scores
 
     def _begin(self, memory: ContextMemory, active: int, finished: int) -> ContextMemory:
         """``memory`` with ``active`` begun: the upper layer's history and predictions."""
@@ -395,20 +395,21 @@ class ContextAgent:
             return memory
         if len(self.agents) == 1:
             return memory
-        old = np.asarray(memory.familiarity)
-        active, lead = memory.active, np.asarray(memory.lead)
+        # Plain lists, not numpy: a handful of contexts, and this runs at every stage.
+        familiarity, lead, active = list(memory.familiarity), list(memory.lead), memory.active
         if memory.events and is_action_event(memory.events[-1]):
             scores = self._scores(memory.events, observation)
-            old = decayed(old, scores, self.tau)
-            lead = np.maximum(0.0, lead + scores - scores[active])
-        familiarity = tuple(float(value) for value in old)
+            familiarity = [
+                decayed(f, score, self.tau) for f, score in zip(familiarity, scores, strict=True)
+            ]
+            lead = [max(0.0, v + s - scores[active]) for v, s in zip(lead, scores, strict=True)]
         moved = travel(memory.events[-1]) if memory.events else 0.0
         since, travelled = memory.since + moved, memory.travelled + moved
         gone = travelled if self.lengths == "total" else since
         standing = memory.standing + 1 if memory.events and stands(memory.events[-1]) else 0
         stand = self._stands[active]
         if self.upper is None:  # any context may take over
-            best = max(range(len(self.agents)), key=lambda c: familiarity[c])
+            best = max(range(len(self.agents)), key=familiarity.__getitem__)
             switch = familiarity[best] > familiarity[active] + self.margin
         elif memory.next_context >= 0:  # only the one the upper layer expects next
             best = memory.next_context
@@ -420,15 +421,22 @@ class ContextAgent:
         else:  # past what the composite demonstrations showed: the active context stays
             best, switch = active, False
         if self.upper is not None and not switch:  # the upper layer is wrong here: surprise
-            other = int(np.argmax(lead))
-            best, switch = other, bool(lead[other] > self.surprise * self.threshold)
-        updated = replace(
-            memory,
-            familiarity=familiarity,
+            other = max(range(len(lead)), key=lead.__getitem__)
+            best, switch = other, lead[other] > self.surprise * self.threshold
+        # A new memory by its fields, not dataclasses.replace: half the cost, at every stage.
+        updated = ContextMemory(
+            active=active,
+            familiarity=tuple(familiarity),
+            events=memory.events,
+            inner=memory.inner,
+            upper=memory.upper,
             since=since,
             travelled=travelled,
-            lead=tuple(float(v) for v in lead),
+            lead=tuple(lead),
             standing=standing,
+            next_context=memory.next_context,
+            expected=memory.expected,
+            started=memory.started,
         )
         if not switch:
             return updated
@@ -467,7 +475,20 @@ class ContextAgent:
         events = memory.events
         if len(self.agents) > 1:
             events = (*events, inner.levels, action)[-self._cap :]
-        return action, replace(memory, events=events, inner=inner)
+        return action, ContextMemory(
+            active=memory.active,
+            familiarity=memory.familiarity,
+            events=events,
+            inner=inner,
+            upper=memory.upper,
+            since=memory.since,
+            travelled=memory.travelled,
+            lead=memory.lead,
+            standing=memory.standing,
+            next_context=memory.next_context,
+            expected=memory.expected,
+            started=memory.started,
+        )
 
     def predict(
         self,

@@ -35,6 +35,7 @@ thresholds. Its measurements: ``docs/experiments.md``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -139,10 +140,32 @@ class EventEncoder:
     def observation_event(self, observation: Any, previous: Any = None) -> ObservationEvent:
         """The event of one observation (8 raw readings); ``previous``: the last event's levels
         (for hysteresis)."""
-        levels = self.observation_levels(observation, previous)
-        if levels.ndim != 1:
-            raise ValueError(f"expected one observation, got shape {levels.shape}")
-        return tuple(int(level) for level in levels)
+        # observation_levels in plain Python: numpy's per-call cost outweighs 8 readings, and
+        # this runs at every stage; the same float comparisons give the same levels.
+        readings = np.asarray(observation, dtype=np.float64)
+        if readings.shape != (NUM_IR_SENSORS,):
+            self._readings(readings)  # names a wrong number of readings
+            raise ValueError(f"expected one observation, got shape {readings.shape}")
+        values = readings.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"IR readings must be finite, got {observation!r}")
+        medium, close = self.medium_threshold, self.close_threshold
+        if previous is None or not self.hysteresis:
+            return tuple([(r >= medium) + (r >= close) for r in values])
+        before = [int(level) for level in previous]
+        if len(before) != NUM_IR_SENSORS:
+            raise ValueError(f"expected {NUM_IR_SENSORS} previous levels, got {previous!r}")
+        rise, fall = 1.0 + self.hysteresis, 1.0 - self.hysteresis
+        medium_up, close_up = medium * rise, close * rise
+        medium_down, close_down = medium * fall, close * fall
+        # np.clip(before, rise_to, fall_to): a level rises only past a raised threshold and
+        # falls only below a lowered one
+        levels = []
+        for level, r in zip(before, values, strict=True):
+            rise_to = (r >= medium_up) + (r >= close_up)
+            fall_to = (r >= medium_down) + (r >= close_down)
+            levels.append(min(max(level, rise_to), fall_to))
+        return tuple(levels)
 
     def episode_events(self, observations: Any, actions: Any, max_speed: int) -> list[Event]:
         """The event sequence ``(y_0, u_1, y_1, ..., u_T, y_T)`` of one episode (module doc).

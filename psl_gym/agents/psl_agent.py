@@ -589,8 +589,12 @@ def batched_predict(
     if len(memories) != count:
         raise ValueError(f"state holds {len(memories)} envs, observation has {count}")
     if episode_start is not None:
-        starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (count,))
-        memories = [new_memory() if start else m for m, start in zip(memories, starts, strict=True)]
+        starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+        if len(starts) != count:
+            starts = np.broadcast_to(starts, (count,))
+        memories = [
+            new_memory() if start else m for m, start in zip(memories, starts.tolist(), strict=True)
+        ]
     actions = np.empty((count, 2), dtype=np.float32)
     for index in range(count):
         speeds, memories[index] = act(memories[index], observations[index])

@@ -112,4 +112,10 @@ def _round_half_away(fraction: float, max_speed: int) -> int:
 
 def normalized_action(speeds: tuple[int, int], max_speed: int) -> np.ndarray:
     """The action in [-1, 1] that :func:`native_speeds` maps back to ``speeds``."""
-    return np.clip(np.asarray(speeds, dtype=np.float32) / max_speed, -1.0, 1.0).astype(np.float32)
+    # In plain Python (an agent's every stage; numpy's clip costs more than the rest of it).
+    # The float64 quotient of two small ints rounds to the same float32 as float32 division.
+    left, right = speeds
+    return np.array(
+        [min(1.0, max(-1.0, left / max_speed)), min(1.0, max(-1.0, right / max_speed))],
+        dtype=np.float32,
+    )
