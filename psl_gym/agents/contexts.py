@@ -160,6 +160,11 @@ class ContextMemory:
     started: bool = False
 
 
+def _with(memory: ContextMemory, **changes: Any) -> ContextMemory:
+    """``dataclasses.replace(memory, **changes)`` at about half its cost (twice a stage)."""
+    return ContextMemory(**{**memory.__dict__, **changes})
+
+
 class ContextAgent:
     """Contexts (a :class:`PSLAgent` each), an optional upper PSL, and the switching rule."""
 
@@ -423,20 +428,13 @@ class ContextAgent:
         if self.upper is not None and not switch:  # the upper layer is wrong here: surprise
             other = max(range(len(lead)), key=lead.__getitem__)
             best, switch = other, lead[other] > self.surprise * self.threshold
-        # A new memory by its fields, not dataclasses.replace: half the cost, at every stage.
-        updated = ContextMemory(
-            active=active,
+        updated = _with(
+            memory,
             familiarity=tuple(familiarity),
-            events=memory.events,
-            inner=memory.inner,
-            upper=memory.upper,
             since=since,
             travelled=travelled,
             lead=tuple(lead),
             standing=standing,
-            next_context=memory.next_context,
-            expected=memory.expected,
-            started=memory.started,
         )
         if not switch:
             return updated
@@ -475,20 +473,7 @@ class ContextAgent:
         events = memory.events
         if len(self.agents) > 1:
             events = (*events, inner.levels, action)[-self._cap :]
-        return action, ContextMemory(
-            active=memory.active,
-            familiarity=memory.familiarity,
-            events=events,
-            inner=inner,
-            upper=memory.upper,
-            since=memory.since,
-            travelled=memory.travelled,
-            lead=memory.lead,
-            standing=memory.standing,
-            next_context=memory.next_context,
-            expected=memory.expected,
-            started=memory.started,
-        )
+        return action, _with(memory, events=events, inner=inner)
 
     def predict(
         self,
