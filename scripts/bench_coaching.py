@@ -1,0 +1,105 @@
+"""The cost of learning a takeover on line (``PSLAgent.learn_stages``) per learned event,
+against ``PSL.learn`` of the same events after the same history in the same run (issue 14: it
+must stay that of ``learn``), for agents trained on Task 1's and Task 4's paper-scale
+demonstrations (set 0).
+
+The takeovers are stretches of held-out teacher demonstrations (development layouts), 2 s each,
+every 3 s, learned after the events before them. Each repeat learns them into a fresh copy of
+the trained agent. ``--tested`` also measures ``scripts/coaching_tested_dev.py``'s prototype.
+
+    PYTHONPATH=. python3 scripts/bench_coaching.py --repeats 3 [--tested]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+
+from psl_gym.agents.psl_agent import demonstration_events
+from psl_gym.experiments import benchmark, protocol
+from psl_gym.experiments.training import fit_psl
+
+TAKEOVER_EVENTS = 40  # 2 s: 20 stages of an observation and an action
+EVERY_EVENTS = 60  # a takeover every 3 s
+
+
+def takeovers(sequences: list[list]) -> list[tuple[list, list]]:
+    """(history, taught events) pairs cut from held-out demonstrations."""
+    cut = []
+    for sequence in sequences:
+        for start in range(EVERY_EVENTS, len(sequence) - TAKEOVER_EVENTS, EVERY_EVENTS):
+            start -= start % 2  # the history ends with an observation, as in coaching
+            cut.append((sequence[: start + 1], sequence[start + 1 : start + 1 + TAKEOVER_EVENTS]))
+    return cut
+
+
+def best_us_per_event(learn, agent, cut, repeats: int) -> float:
+    """Microseconds per taught event, best of ``repeats``, each on a fresh copy of ``agent``."""
+    events = sum(len(taught) for _, taught in cut)
+    best = float("inf")
+    for _ in range(repeats):
+        fresh = copy.deepcopy(agent)
+        started = time.perf_counter()
+        for history, taught in cut:
+            learn(fresh, history, taught)
+        best = min(best, (time.perf_counter() - started) / events * 1e6)
+    return best
+
+
+def library_learn(agent, history, taught) -> None:
+    """The baseline: ``PSL.learn`` alone, after the same history, as ``learn_stages`` calls it."""
+    from psl_gym.agents.psl_agent import _started
+
+    context = _started(history)[-agent._history_cap :]
+    specific = agent.library.confidence_update == "authors"
+    agent.library.learn([*context, *taught], start=len(context), specific=specific)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--tested", action="store_true", help="the prototype's cost too")
+    args = parser.parse_args()
+    rows = []
+    for task in (protocol.LOAD, protocol.DELIVERY):
+        seeds = [
+            (name, tuple(protocol.demonstration_seeds(name, 0, count)))
+            for name, count in protocol.training_demonstrations(task)
+        ]
+        agent = fit_psl(benchmark.demonstrations(seeds))
+        held = benchmark.demonstrations(
+            [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
+        )
+        cut = takeovers(demonstration_events(held, agent.encoder))
+        row = {"task": task, "library": len(agent.library), "takeovers": len(cut)}
+        row["learn_us"] = best_us_per_event(library_learn, agent, cut, args.repeats)
+        row["learn_stages_us"] = best_us_per_event(
+            type(agent).learn_stages, agent, cut, args.repeats
+        )
+        row["ratio"] = row["learn_stages_us"] / row["learn_us"]
+        rows.append(row)
+    if args.tested:  # after the committed rule: the prototype patches the class for good
+        import coaching_tested_dev
+
+        coaching_tested_dev.install()
+        for row in rows:
+            task = row["task"]
+            seeds = [
+                (name, tuple(protocol.demonstration_seeds(name, 0, count)))
+                for name, count in protocol.training_demonstrations(task)
+            ]
+            agent = fit_psl(benchmark.demonstrations(seeds))  # keeps its demonstrations now
+            held = benchmark.demonstrations(
+                [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
+            )
+            cut = takeovers(demonstration_events(held, agent.encoder))
+            row["tested_us"] = best_us_per_event(type(agent).learn_stages, agent, cut, args.repeats)
+            row["tested_ratio"] = row["tested_us"] / row["learn_us"]
+    for row in rows:
+        print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in row.items()}))
+
+
+if __name__ == "__main__":
+    main()
