@@ -61,6 +61,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--tested", action="store_true", help="the prototype's cost too")
+    parser.add_argument("--indexed", action="store_true", help="with --tested: its indexed form")
     args = parser.parse_args()
     rows = []
     for task in (protocol.LOAD, protocol.DELIVERY):
@@ -83,7 +84,7 @@ def main() -> None:
     if args.tested:  # after the committed rule: the prototype patches the class for good
         import coaching_tested_dev
 
-        coaching_tested_dev.install()
+        coaching_tested_dev.install(indexed=args.indexed)
         for row in rows:
             task = row["task"]
             seeds = [

@@ -9,6 +9,11 @@ occurrences too. A correction then wins only where the demonstrations did not co
 The lookup scans the demonstrations, so a takeover costs far more than ``learn``: that is why
 this is a prototype, not the agent's rule.
 
+``--indexed`` finds the same counts without the scan: after training, one walk per
+demonstrated stage lists, for every matched node with hypotheses, the stage under the event
+before the node's body; a correction's counts then come from the places of the longest suffix
+of its body with such an entry.
+
 Runs ``scripts/coaching_dev.py`` (every other option is its own) with the prototype patched
 in; ``--committed`` runs the committed rule for a comparison in the same session;
 ``--controllers`` uses the controllers' demonstrations and the sight coach of
@@ -44,8 +49,50 @@ def counts_after(streams: Sequence[Sequence], body: tuple) -> collections.Counte
     return counts
 
 
-def install() -> None:
-    """Patch the agent to keep its demonstrations and test each correction against them."""
+def demonstrated_places(library: PSL, sequences: Sequence[Sequence]) -> dict:
+    """``(node, event before its body) -> [(sequence, t)]``: every stage of ``sequences`` at
+    which a node with hypotheses matched and that event came before it (one walk per stage)."""
+    table: dict = collections.defaultdict(list)
+    root = library._root.children
+    for index, stream in enumerate(sequences):
+        for t in range(1, len(stream)):
+            node, depth = root.get(stream[t - 1]), 1
+            while node is not None:
+                if node.hyps and t - depth - 1 >= 0:
+                    table[(node, stream[t - depth - 1])].append((index, t))
+                if t - depth - 1 < 0 or node.children is None:
+                    break
+                node, depth = node.children.get(stream[t - depth - 1]), depth + 1
+    return table
+
+
+def counts_indexed(
+    library: PSL, table: dict, streams: Sequence[Sequence], body: tuple
+) -> collections.Counter:
+    """:func:`counts_after` from ``table``: the places of the longest suffix of ``body`` with
+    an entry, those where the rest of ``body`` came before too (as many as that suffix's)."""
+    node, nodes = library._root, [None]
+    for event in reversed(body):  # nodes[k]: the node of body[-k:] (a correction's node exists)
+        node = node.children[event]
+        nodes.append(node)
+    length = len(body)
+    for k in range(length - 1, 0, -1):
+        places = table.get((nodes[k], body[-k - 1]))
+        if places is None:
+            continue
+        rest = body[: length - k - 1]
+        counts: collections.Counter = collections.Counter()
+        for index, t in places:
+            stream = streams[index]
+            if t >= length and tuple(stream[t - length : t - k - 1]) == rest:
+                counts[stream[t]] += 1
+        return counts
+    return collections.Counter()
+
+
+def install(indexed: bool = False) -> None:
+    """Patch the agent to keep its demonstrations and test each correction against them
+    (``indexed``: by counts made once after training, not by a scan)."""
     fit, learn_stages, add_specific = (
         psl_agent.PSLAgent.fit,
         psl_agent.PSLAgent.learn_stages,
@@ -55,7 +102,10 @@ def install() -> None:
     def fit_keeping(self, sequences, **options):
         sequences = [psl_agent._started(sequence) for sequence in sequences]
         self._demonstrations = sequences
-        return fit(self, sequences, **options)
+        passes = fit(self, sequences, **options)
+        if indexed:
+            self._places = demonstrated_places(self.library, sequences)
+        return passes
 
     def add_specific_noting(self, path, events, t):
         before = len(self._heads)
@@ -71,7 +121,10 @@ def install() -> None:
         trace = learn_stages(self, context, events)
         made, library._made = library._made, None
         for h, body in made:
-            counts = counts_after(self._demonstrations, body)
+            if indexed:
+                counts = counts_indexed(library, self._places, self._demonstrations, body)
+            else:
+                counts = counts_after(self._demonstrations, body)
             total = sum(counts.values())
             head = library._heads[h]
             shown, shown_count = counts.most_common(1)[0] if total else (None, 0)
@@ -98,12 +151,13 @@ def main() -> None:
         description=__doc__.splitlines()[0], epilog="Every other option: coaching_dev.py's."
     )
     parser.add_argument("--committed", action="store_true", help="the committed rule")
+    parser.add_argument("--indexed", action="store_true", help="counts made after training")
     parser.add_argument(
         "--controllers", action="store_true", help="coaching_bench_dev.py's teacher and coach"
     )
     args, rest = parser.parse_known_args()
     if not args.committed:
-        install()
+        install(indexed=args.indexed)
     if args.controllers:
         import coaching_bench_dev
 
