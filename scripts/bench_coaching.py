@@ -5,9 +5,10 @@ demonstrations (set 0).
 
 The takeovers are stretches of held-out teacher demonstrations (development layouts), 2 s each,
 every 3 s, learned after the events before them. Each repeat learns them into a fresh copy of
-the trained agent. ``--tested`` also measures ``scripts/coaching_tested_dev.py``'s prototype.
+the trained agent, the learners taking turns. ``--tested`` (``--indexed``) also measures
+``scripts/coaching_tested_dev.py``'s prototype.
 
-    PYTHONPATH=. python3 scripts/bench_coaching.py --repeats 3 [--tested]
+    PYTHONPATH=. python3 scripts/bench_coaching.py --repeats 3 [--tested [--indexed]]
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import copy
 import json
 import time
 
-from psl_gym.agents.psl_agent import demonstration_events
+from psl_gym.agents.psl_agent import _started, demonstration_events
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.training import fit_psl
 
@@ -35,26 +36,40 @@ def takeovers(sequences: list[list]) -> list[tuple[list, list]]:
     return cut
 
 
-def best_us_per_event(learn, agent, cut, repeats: int) -> float:
-    """Microseconds per taught event, best of ``repeats``, each on a fresh copy of ``agent``."""
+def best_us_per_event(learners: dict, agent, cut, repeats: int) -> dict[str, float]:
+    """Per learner, microseconds per taught event, best of ``repeats``; the learners take
+    turns within each repeat, each on a fresh copy of ``agent``, so the machine's drift hits
+    them alike."""
     events = sum(len(taught) for _, taught in cut)
-    best = float("inf")
+    best = dict.fromkeys(learners, float("inf"))
     for _ in range(repeats):
-        fresh = copy.deepcopy(agent)
-        started = time.perf_counter()
-        for history, taught in cut:
-            learn(fresh, history, taught)
-        best = min(best, (time.perf_counter() - started) / events * 1e6)
+        for name, learn in learners.items():
+            fresh = copy.deepcopy(agent)
+            started = time.perf_counter()
+            for history, taught in cut:
+                learn(fresh, history, taught)
+            best[name] = min(best[name], (time.perf_counter() - started) / events * 1e6)
     return best
 
 
 def library_learn(agent, history, taught) -> None:
     """The baseline: ``PSL.learn`` alone, after the same history, as ``learn_stages`` calls it."""
-    from psl_gym.agents.psl_agent import _started
-
     context = _started(history)[-agent._history_cap :]
     specific = agent.library.confidence_update == "authors"
     agent.library.learn([*context, *taught], start=len(context), specific=specific)
+
+
+def trained(task: str) -> tuple:
+    """Set 0's agent for ``task`` and the takeovers cut from its held-out demonstrations."""
+    seeds = [
+        (name, tuple(protocol.demonstration_seeds(name, 0, count)))
+        for name, count in protocol.training_demonstrations(task)
+    ]
+    agent = fit_psl(benchmark.demonstrations(seeds))
+    held = benchmark.demonstrations(
+        [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
+    )
+    return agent, takeovers(demonstration_events(held, agent.encoder))
 
 
 def main() -> None:
@@ -65,20 +80,10 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for task in (protocol.LOAD, protocol.DELIVERY):
-        seeds = [
-            (name, tuple(protocol.demonstration_seeds(name, 0, count)))
-            for name, count in protocol.training_demonstrations(task)
-        ]
-        agent = fit_psl(benchmark.demonstrations(seeds))
-        held = benchmark.demonstrations(
-            [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
-        )
-        cut = takeovers(demonstration_events(held, agent.encoder))
+        agent, cut = trained(task)
         row = {"task": task, "library": len(agent.library), "takeovers": len(cut)}
-        row["learn_us"] = best_us_per_event(library_learn, agent, cut, args.repeats)
-        row["learn_stages_us"] = best_us_per_event(
-            type(agent).learn_stages, agent, cut, args.repeats
-        )
+        learners = {"learn_us": library_learn, "learn_stages_us": type(agent).learn_stages}
+        row |= best_us_per_event(learners, agent, cut, args.repeats)
         row["ratio"] = row["learn_stages_us"] / row["learn_us"]
         rows.append(row)
     if args.tested:  # after the committed rule: the prototype patches the class for good
@@ -86,18 +91,11 @@ def main() -> None:
 
         coaching_tested_dev.install(indexed=args.indexed)
         for row in rows:
-            task = row["task"]
-            seeds = [
-                (name, tuple(protocol.demonstration_seeds(name, 0, count)))
-                for name, count in protocol.training_demonstrations(task)
-            ]
-            agent = fit_psl(benchmark.demonstrations(seeds))  # keeps its demonstrations now
-            held = benchmark.demonstrations(
-                [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
-            )
-            cut = takeovers(demonstration_events(held, agent.encoder))
-            row["tested_us"] = best_us_per_event(type(agent).learn_stages, agent, cut, args.repeats)
-            row["tested_ratio"] = row["tested_us"] / row["learn_us"]
+            agent, cut = trained(row["task"])  # trained again: it keeps its demonstrations now
+            learners = {"learn_us": library_learn, "tested_us": type(agent).learn_stages}
+            measured = best_us_per_event(learners, agent, cut, args.repeats)
+            row["tested_us"] = measured["tested_us"]
+            row["tested_ratio"] = measured["tested_us"] / measured["learn_us"]
     for row in rows:
         print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in row.items()}))
 
