@@ -5,10 +5,12 @@ demonstrations (set 0).
 
 The takeovers are stretches of held-out teacher demonstrations (development layouts), 2 s each,
 every 3 s, learned after the events before them. Each repeat learns them into a fresh copy of
-the trained agent, the learners taking turns. ``--tested`` (``--indexed``) also measures
-``scripts/coaching_tested_dev.py``'s prototype.
+the trained agent, the learners taking turns: ``PSL.learn``, ``learn_stages`` untested (as an
+agent without demonstrations) and ``learn_stages`` as the agent learns, every correction tested
+against its demonstrations. The table behind the test is built once beforehand and timed apart
+(``table_s``), as the agent builds it at its first takeover.
 
-    PYTHONPATH=. python3 scripts/bench_coaching.py --repeats 3 [--tested [--indexed]]
+    PYTHONPATH=. python3 scripts/bench_coaching.py --repeats 3
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ import copy
 import json
 import time
 
-from psl_gym.agents.psl_agent import _started, demonstration_events
+from psl_gym.agents.psl_agent import PSLAgent, _started, demonstration_events
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.training import fit_psl
+from psl_gym.learners.evidence import Occurrences
 
 TAKEOVER_EVENTS = 40  # 2 s: 20 stages of an observation and an action
 EVERY_EVENTS = 60  # a takeover every 3 s
@@ -59,43 +62,53 @@ def library_learn(agent, history, taught) -> None:
     agent.library.learn([*context, *taught], start=len(context), specific=specific)
 
 
+def untested_learn_stages(agent, history, taught) -> None:
+    """``learn_stages`` of an agent without demonstrations: every correction untested."""
+    demonstrations, agent.demonstrations = agent.demonstrations, []
+    try:
+        agent.learn_stages(history, taught)
+    finally:
+        agent.demonstrations = demonstrations
+
+
 def trained(task: str) -> tuple:
-    """Set 0's agent for ``task`` and the takeovers cut from its held-out demonstrations."""
+    """Set 0's agent for ``task``, the takeovers cut from its held-out demonstrations, and the
+    seconds its training took."""
     seeds = [
         (name, tuple(protocol.demonstration_seeds(name, 0, count)))
         for name, count in protocol.training_demonstrations(task)
     ]
-    agent = fit_psl(benchmark.demonstrations(seeds))
+    demonstrations = benchmark.demonstrations(seeds)
+    started = time.perf_counter()
+    agent = fit_psl(demonstrations)
+    training_s = time.perf_counter() - started
     held = benchmark.demonstrations(
         [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
     )
-    return agent, takeovers(demonstration_events(held, agent.encoder))
+    return agent, takeovers(demonstration_events(held, agent.encoder)), training_s
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--tested", action="store_true", help="the prototype's cost too")
-    parser.add_argument("--indexed", action="store_true", help="with --tested: its indexed form")
     args = parser.parse_args()
     rows = []
     for task in (protocol.LOAD, protocol.DELIVERY):
-        agent, cut = trained(task)
-        row = {"task": task, "library": len(agent.library), "takeovers": len(cut)}
-        learners = {"learn_us": library_learn, "learn_stages_us": type(agent).learn_stages}
+        agent, cut, training_s = trained(task)
+        row = {"task": task, "training_s": training_s}
+        started = time.perf_counter()
+        agent._occurrences = Occurrences(agent.library, agent.demonstrations)  # as at a takeover
+        row |= {"table_s": time.perf_counter() - started, "places": len(agent._occurrences)}
+        row |= {"library": len(agent.library), "takeovers": len(cut)}
+        learners = {
+            "learn_us": library_learn,
+            "untested_us": untested_learn_stages,
+            "learn_stages_us": PSLAgent.learn_stages,
+        }
         row |= best_us_per_event(learners, agent, cut, args.repeats)
+        row["untested_ratio"] = row["untested_us"] / row["learn_us"]
         row["ratio"] = row["learn_stages_us"] / row["learn_us"]
         rows.append(row)
-    if args.tested:  # after the committed rule: the prototype patches the class for good
-        import coaching_tested_dev
-
-        coaching_tested_dev.install(indexed=args.indexed)
-        for row in rows:
-            agent, cut = trained(row["task"])  # trained again: it keeps its demonstrations now
-            learners = {"learn_us": library_learn, "tested_us": type(agent).learn_stages}
-            measured = best_us_per_event(learners, agent, cut, args.repeats)
-            row["tested_us"] = measured["tested_us"]
-            row["tested_ratio"] = measured["tested_us"] / measured["learn_us"]
     for row in rows:
         print(json.dumps({k: round(v, 2) if isinstance(v, float) else v for k, v in row.items()}))
 

@@ -6,7 +6,9 @@ coaching from the same 3 demonstrations, clean success against teacher time.
         --help-threshold 0.2 --margin 0.3 --max-takeover 10 --out coaching-dev
 
 ``--layouts test`` gives the reported figures (as ``psl-gym reproduce``'s section does, at the
-paper scale's size by default); nothing is chosen on them.
+paper scale's size by default); nothing is chosen on them. ``--untested`` learns every takeover
+untested, as an agent file written before version 4 does (the agents forget their
+demonstrations after training), for a comparison with the agent's rule in the same session.
 """
 
 from __future__ import annotations
@@ -15,7 +17,21 @@ import argparse
 import json
 from dataclasses import replace
 
+from psl_gym.agents.psl_agent import PSLAgent
 from psl_gym.experiments import coaching_study, protocol
+
+
+def forget_demonstrations() -> None:
+    """Make every agent trained in this process (and its forked workers) learn takeovers
+    untested: ``PSLAgent.fit`` keeps no demonstrations."""
+    fit = PSLAgent.fit
+
+    def fit_forgetting(self, sequences, **options):
+        passes = fit(self, sequences, **options)
+        self.demonstrations = []
+        return passes
+
+    PSLAgent.fit = fit_forgetting
 
 
 def main() -> None:
@@ -41,7 +57,10 @@ def main() -> None:
     )
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", default="coaching-dev")
+    parser.add_argument("--untested", action="store_true", help="takeovers learned untested")
     args = parser.parse_args()
+    if args.untested:
+        forget_demonstrations()
     summary = coaching_study.study(
         args.out,
         env_ids=args.tasks,

@@ -275,7 +275,7 @@ def test_the_observations_after_each_action_are_saved_and_old_files_load(tmp_pat
     agent.save(tmp_path / "agent.json")
     assert PSLAgent.load(tmp_path / "agent.json").observations_after == agent.observations_after
     document = json.loads((tmp_path / "agent.json").read_text())
-    assert document["version"] == 3
+    assert document["version"] == 4
     document["version"] = 1  # before the table existed
     del document["observations_after"]
     (tmp_path / "old.json").write_text(json.dumps(document))

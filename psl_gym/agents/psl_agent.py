@@ -78,14 +78,16 @@ from psl_gym.envs.khepera import (
 )
 from psl_gym.errors import FileFormatError
 from psl_gym.fileio import read_json, short_repr, write_json_atomic
-from psl_gym.learners import PSL, PassResult
+from psl_gym.learners import PSL, PassResult, codec
+from psl_gym.learners.evidence import OUTCOMES, Occurrences, new_hypotheses, weigh
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 from psl_gym.learners.trace import LearnTrace
 
 AGENT_FILE_FORMAT = "psl-agent"
 # 2: the observations seen after each action (version 1 files lack them); 3: EPISODE_START
-# events in the library (older libraries have none and act as they did)
-AGENT_FILE_VERSION = 3
+# events in the library (older libraries have none and act as they did); 4: the demonstrations
+# (older agents learn takeovers untested)
+AGENT_FILE_VERSION = 4
 STOP: ActionEvent = (0, 0)
 EPISODE_START: Event = ()  # the first event of every sequence the library learns or acts on
 CRITERIA = ("events", "actions")  # what the training criterion counts
@@ -146,6 +148,9 @@ class PSLAgent:
         self.no_match_count = 0  # total fallbacks since the agent was made or loaded
         # action event -> the observation events that followed it in the demonstrations
         self.observations_after: dict[ActionEvent, set[ObservationEvent]] = {}
+        # the sequences fit learned, from EPISODE_START: takeovers are tested against them
+        self.demonstrations: list[list[Event]] = []
+        self._occurrences: Occurrences | None = None  # built at the first takeover
         self._refresh_history_cap()
 
     # ----------------------------------------------------------------- learning
@@ -170,6 +175,8 @@ class PSLAgent:
         if max_passes < 1:
             raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
         sequences = [_started(sequence) for sequence in sequences]
+        self.demonstrations += sequences
+        self._occurrences = None  # the library changes: its table is made again when needed
         for sequence in sequences:
             for before, after in pairwise(sequence):
                 if is_action_event(before) and not is_action_event(after):
@@ -219,6 +226,15 @@ class PSLAgent:
         prediction grows a hypothesis longer than the one that was wrong (``specific``), so a
         correction holds where its history recurs and does not override, elsewhere, what the
         demonstrations taught after the same recent events.
+
+        Each correction is then tested against the demonstrations
+        (:mod:`psl_gym.learners.evidence`): where its body occurred there and something else
+        usually followed, that joins it with the demonstrations' counts, and the correction
+        counts those occurrences too, so it wins only where they did not contradict it (one
+        pass would otherwise let a correction seen once outweigh, by depth, what they did many
+        times). ``training["corrections"]`` tallies the outcomes. The table behind the test is
+        built at the first takeover after ``fit``; an agent with no demonstrations (a file
+        written before version 4) learns takeovers untested.
         """
         history = _started(context)[-self._history_cap :]
         sequence = [*history, *events]
@@ -229,7 +245,10 @@ class PSLAgent:
                 self._after_arrays.pop(before, None)
         # the agent's own stages are history only: they are not learned as if demonstrated
         specific = self.library.confidence_update == "authors"
-        trace = self.library.learn(sequence, start=max(len(history), 1), specific=specific)
+        start, size = max(len(history), 1), len(self.library)
+        trace = self.library.learn(sequence, start=start, specific=specific)
+        if specific and self.demonstrations:
+            self._test_corrections(sequence, start, size, trace.sizes)
         self.training["online_events"] = self.training.get("online_events", 0) + len(events)
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
         if self._known_observations is not None:  # every event learned from ends a body now
@@ -239,6 +258,18 @@ class PSLAgent:
                 rows = np.array(sorted(known), dtype=np.int64)
                 self._known_observations = np.concatenate([self._known_observations, rows])
         return trace
+
+    def _test_corrections(
+        self, sequence: list[Event], start: int, size: int, sizes: Sequence[int]
+    ) -> None:
+        """Weigh each hypothesis the last ``learn`` made against the demonstrations."""
+        if self._occurrences is None:
+            self._occurrences = Occurrences(self.library, self.demonstrations)
+        tally = self.training.setdefault("corrections", dict.fromkeys(OUTCOMES, 0))
+        for number, body in list(new_hypotheses(self.library, sequence, start, size, sizes)):
+            counts = self._occurrences.counts(self.library, body)
+            outcome = weigh(self.library, number, body, counts)
+            tally[outcome] = tally.get(outcome, 0) + 1
 
     def familiarity_after(self, memory: EnvMemory, levels: ObservationEvent) -> float:
         """``memory``'s familiarity once ``levels`` followed its last action."""
@@ -391,6 +422,7 @@ class PSLAgent:
                     [list(action), sorted(list(event) for event in events)]
                     for action, events in sorted(self.observations_after.items())
                 ],
+                "demonstrations": demonstrations_to_json(self.demonstrations),
             },
             file_format=AGENT_FILE_FORMAT,
             version=AGENT_FILE_VERSION,
@@ -405,7 +437,7 @@ class PSLAgent:
         document = read_json(
             path,
             file_format=AGENT_FILE_FORMAT,
-            versions={1, 2, AGENT_FILE_VERSION},
+            versions={1, 2, 3, AGENT_FILE_VERSION},
             document=document,
         )
         try:
@@ -445,7 +477,35 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
         **settings,
     )
     agent.observations_after = _observations_after(entry.get("observations_after", []))
+    agent.demonstrations = _demonstrations_from_json(entry.get("demonstrations"))
     return agent
+
+
+def demonstrations_to_json(sequences: Sequence[Sequence[Event]]) -> dict[str, Any]:
+    """The file form of an agent's demonstrations: each distinct event once in ``events``, and
+    ``sequences`` of indices into it."""
+    table = codec.EventTable()
+    rows = [[table(event) for event in sequence] for sequence in sequences]
+    return {"events": table.events, "sequences": rows}
+
+
+def _demonstrations_from_json(value: Any) -> list[list[Event]]:
+    """:func:`demonstrations_to_json`'s form read back, every event an agent's (None: none)."""
+    if value is None:
+        return []
+    _require_object(value, "demonstrations")
+    events = value.get("events")
+    rows = value.get("sequences")
+    if not isinstance(events, list) or not isinstance(rows, list):
+        raise ValueError("'demonstrations' must hold lists 'events' and 'sequences'")
+    _check_agent_events(events, "demonstration")
+    decoded = [codec.decode_event(event) for event in events]
+    sequences = []
+    for row in rows:
+        if not isinstance(row, list) or not all(type(index) is int for index in row):
+            raise ValueError(f"a demonstration must be a list of event indices: {short_repr(row)}")
+        sequences.append(_started(codec.index_in(decoded, i, "a demonstration") for i in row))
+    return sequences
 
 
 def _started(sequence: Iterable[Event]) -> list[Event]:
@@ -503,10 +563,14 @@ def _library_from_json(library: Any) -> dict[str, Any]:
     _require_object(library, "library")
     events = library.get("events")
     if isinstance(events, list):
-        for event in events:
-            if not (event == [] or _is_int_list(event, 2) or _is_levels(event)):
-                raise ValueError(f"library event {short_repr(event)} is no observation or action")
+        _check_agent_events(events, "library")
     return library
+
+
+def _check_agent_events(events: list[Any], what: str) -> None:
+    for event in events:
+        if not (event == [] or _is_int_list(event, 2) or _is_levels(event)):
+            raise ValueError(f"{what} event {short_repr(event)} is no observation or action")
 
 
 def _is_levels(value: Any) -> bool:

@@ -435,6 +435,8 @@ def coaching_report(
         "successes": sum(e.success for e in played),
         "learned_events": sum(t.learned_events for t in takeovers),
         "library_size": len(agent.library),
+        # the agent's corrections so far by what its demonstrations said (learn_stages)
+        "corrections": dict(agent.training.get("corrections", {})),
         "interrupted": any(e.interrupted for e in played),
         "per_episode": [
             {

@@ -180,9 +180,10 @@ def test_fuzz_agent_files(tmp_path, low_limit, data):
     document = good_document(good_agent().save, tmp_path)
     kind, content = data.draw(mutated(document))
     agent = load_case("files-agent", PSLAgent.load, tmp_path / "agent.json", content, tmp_path)
-    if agent is not None:  # a valid agent drives
+    if agent is not None:  # a valid agent drives, and learns a takeover
         action, _ = agent.predict(np.zeros(8, dtype=np.float32), deterministic=True)
         assert action_space().contains(np.asarray(action, dtype=np.float32))
+        agent.learn_stages(EVENTS[:3], EVENTS[3:])  # tested against its demonstrations
 
 
 # ------------------------------------------------------------------ two-layer agent files
