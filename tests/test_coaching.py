@@ -226,10 +226,13 @@ def test_cli_coach_json_and_evaluate_report_help(load_agent_file, datasets_path,
     out = tmp_path / "coached.json.gz"
     argv = ["coach", LOAD, "--agent", str(load_agent_file), "--out", str(out), "--json"]
     assert main([*argv, "--episodes", "2", "--seed", "500000", "--dataset", "c-v0"]) == 0
-    report = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
     for key in ("episodes", "takeovers", "teacher_seconds", "agent_seconds", "successes"):
         assert key in report
     assert report["episodes"] == 2 and load_dataset("c-v0").total_episodes == 2
+    assert report["tested"] and "untested" not in captured.err
+    assert sum(report["corrections"].values()) >= report["takeovers"] > 0
     evaluation = evaluate_policy_on_env(LOAD, str(load_agent_file), 1, seed=500_010)
     assert evaluation["help_requests"] == 0  # the original agent never asks
     asking = PSLAgent.load(load_agent_file)
@@ -237,6 +240,19 @@ def test_cli_coach_json_and_evaluate_report_help(load_agent_file, datasets_path,
     evaluation = evaluate_policy_on_env(LOAD, asking, 2, seed=500_010)
     assert evaluation["help_requests"] >= 1
     assert sum(evaluation["help_phases"].values()) == evaluation["help_requests"]
+
+
+def test_coaching_an_agent_without_demonstrations_says_its_takeovers_go_untested(
+    load_agent_file, tmp_path, capsys
+):
+    agent = PSLAgent.load(load_agent_file)
+    agent.demonstrations = []  # as an agent file written before version 4
+    agent.save(tmp_path / "old.json")
+    argv = ["coach", LOAD, "--agent", str(tmp_path / "old.json"), "--out", str(tmp_path / "o.json")]
+    assert main([*argv, "--seed", "500000", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert not json.loads(captured.out)["tested"]
+    assert "learned untested" in captured.err
 
 
 pygame = pytest.importorskip("pygame", reason="pygame is not installed")

@@ -12,12 +12,17 @@ The agent file ``--out`` is saved after every episode; the episodes go to the Mi
 ``--dataset`` (who drove each step: ``infos["driver"]``). Ctrl-C stops after the current step:
 ``--out`` keeps every completed takeover, the dataset every episode. ``--json`` prints
 ``{"episodes", "takeovers", "teacher_seconds", "agent_seconds", "successes", ...}``.
+
+Each correction is tested against the demonstrations the agent was trained on (``"corrections"``
+counts what they said: novel, agreed, contradicted). An agent file written before version 4
+holds no demonstrations: its takeovers are learned untested, and a note on stderr says so.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
 
@@ -80,6 +85,12 @@ def run(args: argparse.Namespace) -> int:
             max_takeover_s=args.max_takeover,
             env_kwargs=dict(args.env_kwarg),
             overwrite=args.overwrite,
+        )
+    if not report["tested"]:
+        print(
+            f"psl-gym coach: {args.agent} holds no demonstrations (an agent file before "
+            "version 4), so its takeovers were learned untested; train it again to test them",
+            file=sys.stderr,
         )
     if args.json:
         print(json.dumps(report))

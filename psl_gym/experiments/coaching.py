@@ -437,6 +437,7 @@ def coaching_report(
         "library_size": len(agent.library),
         # the agent's corrections so far by what its demonstrations said (learn_stages)
         "corrections": dict(agent.training.get("corrections", {})),
+        "tested": bool(agent.demonstrations),
         "interrupted": any(e.interrupted for e in played),
         "per_episode": [
             {
