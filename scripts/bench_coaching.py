@@ -3,7 +3,7 @@ against ``PSL.learn`` of the same events after the same history in the same run 
 must stay that of ``learn``), for agents trained on Task 1's and Task 4's paper-scale
 demonstrations (set 0).
 
-The takeovers are stretches of held-out teacher demonstrations (development layouts), 2 s each,
+The takeovers are stretches of ``--held-out`` teacher demonstrations (development layouts), 2 s each,
 every 3 s, learned after the events before them. Each repeat learns them into a fresh copy of
 the trained agent, the learners taking turns: ``PSL.learn``, ``learn_stages`` untested (as an
 agent without demonstrations) and ``learn_stages`` as the agent learns, every correction tested
@@ -71,7 +71,7 @@ def untested_learn_stages(agent, history, taught) -> None:
         agent.demonstrations = demonstrations
 
 
-def trained(task: str) -> tuple:
+def trained(task: str, held_out: int) -> tuple:
     """Set 0's agent for ``task``, the takeovers cut from its held-out demonstrations, and the
     seconds its training took."""
     seeds = [
@@ -83,7 +83,7 @@ def trained(task: str) -> tuple:
     agent = fit_psl(demonstrations)
     training_s = time.perf_counter() - started
     held = benchmark.demonstrations(
-        [(task, tuple(protocol.layout_seeds(task, 0, 3, kind="development")))]
+        [(task, tuple(protocol.layout_seeds(task, 0, held_out, kind="development")))]
     )
     return agent, takeovers(demonstration_events(held, agent.encoder)), training_s
 
@@ -91,10 +91,13 @@ def trained(task: str) -> tuple:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--held-out", type=int, default=10, help="development demonstrations cut into takeovers"
+    )
     args = parser.parse_args()
     rows = []
     for task in (protocol.LOAD, protocol.DELIVERY):
-        agent, cut, training_s = trained(task)
+        agent, cut, training_s = trained(task, args.held_out)
         row = {"task": task, "training_s": training_s}
         started = time.perf_counter()
         agent._occurrences = Occurrences(agent.library, agent.demonstrations)  # as at a takeover

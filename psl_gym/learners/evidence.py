@@ -42,10 +42,12 @@ class Occurrences:
     For every stage ``t`` of every sequence and every node with hypotheses that the history
     before ``t`` matched, the table lists the place under (node, the event before the node's
     body), and under (root, the event before ``t``): one walk per stage, as a learning step's.
-    A body's counts then come from the places of its longest suffix with an entry, those where
-    the rest of the body came before too, so no sequence is scanned. Nodes made later
-    (corrections) are not in the table; their bodies' shorter suffixes are, and give the same
-    counts.
+    A body's counts then come from the places of its longest suffix whose node had hypotheses
+    when the table was built, those where the rest of the body came before too, so no sequence
+    is scanned; with no entry for that suffix and the event before it, the body never occurred
+    (most corrections: the agent's own history is in them), which costs one lookup. Nodes made
+    later (corrections) are not in the table; their bodies' shorter suffixes are, and give the
+    same counts.
     """
 
     def __init__(self, library: PSL, sequences: Sequence[Sequence[Hashable]]) -> None:
@@ -54,6 +56,7 @@ class Occurrences:
         # places: typed arrays, since a Task 4 agent has a quarter of a million of them)
         self._table: dict[tuple, array] = {}
         root = library._root
+        self._indexed = {root, *(node for _, node in library._walk() if node.hyps)}
         for index, events in enumerate(self.sequences):
             for t in range(1, len(events)):
                 node, before = root, t - 1
@@ -73,8 +76,7 @@ class Occurrences:
         return sum(len(places) for places in self._table.values())
 
     def counts(self, library: PSL, body: Sequence[Hashable]) -> Counter:
-        """How often each event followed ``body`` in the sequences (the library's trie holds
-        the nodes of ``body``'s suffixes; longer suffixes are looked up first)."""
+        """How often each event followed ``body`` in the sequences."""
         length, nodes, node = len(body), [library._root], library._root
         for event in reversed(body):  # nodes[k]: the node of body[-k:]
             node = (node.children or {}).get(event)
@@ -82,9 +84,11 @@ class Occurrences:
                 break
             nodes.append(node)
         for k in range(min(len(nodes) - 1, length - 1), -1, -1):
-            places = self._table.get((nodes[k], body[-k - 1]))
-            if places is None:
+            if nodes[k] not in self._indexed:
                 continue
+            places = self._table.get((nodes[k], body[-k - 1]))
+            if places is None:  # body[-k - 1:] never occurred
+                return Counter()
             rest = list(body[: length - k - 1])
             counts: Counter = Counter()
             for place in places:
