@@ -3,9 +3,9 @@ against ``PSL.learn`` of the same events after the same history in the same run 
 must stay that of ``learn``), for agents trained on Task 1's and Task 4's paper-scale
 demonstrations (set 0).
 
-The takeovers are stretches of ``--held-out`` teacher demonstrations (development layouts), 2 s each,
-every 3 s, learned after the events before them. Each repeat learns them into a fresh copy of
-the trained agent, the learners taking turns: ``PSL.learn``, ``learn_stages`` untested (as an
+The takeovers are stretches of ``--held-out`` teacher demonstrations (development layouts), 2 s
+each, every 3 s, learned after the events before them. Each repeat learns them into a fresh copy
+of the trained agent, the learners taking turns: ``PSL.learn``, ``learn_stages`` untested (as an
 agent without demonstrations) and ``learn_stages`` as the agent learns, every correction tested
 against its demonstrations. The table behind the test is built once beforehand and timed apart
 (``table_s``), as the agent builds it at its first takeover.
