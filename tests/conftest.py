@@ -1,6 +1,14 @@
-"""Shared test settings: headless rendering, deterministic hypothesis runs."""
+"""Shared test settings: headless rendering, deterministic hypothesis runs, Ctrl-C as in a
+terminal."""
 
 import os
+import signal
+
+# Some tests press Ctrl-C, as a person at a terminal does. A suite started as a background job
+# (``cmd &`` in a script) inherits an ignored SIGINT, and so would its child processes: give
+# the process Python's own Ctrl-C handler, which the children get back as the default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")

@@ -234,7 +234,9 @@ class PSLAgent:
         pass would otherwise let a correction seen once outweigh, by depth, what they did many
         times). ``training["corrections"]`` tallies the outcomes. The table behind the test is
         built at the first takeover after ``fit``; an agent with no demonstrations (a file
-        written before version 4) learns takeovers untested.
+        written before version 4) learns takeovers untested, and so does a library with
+        ``confidence_update="matching"``, whose new hypotheses count every past occurrence of
+        their bodies already.
         """
         history = _started(context)[-self._history_cap :]
         sequence = [*history, *events]
