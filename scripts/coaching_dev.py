@@ -55,6 +55,7 @@ def main() -> None:
         default=coaching_study.Settings.foresight_s,
         help="seconds the coach looks ahead for a crash (0: it steps in once the robot scrapes)",
     )
+    parser.add_argument("--seed", type=int, default=0, help="the run seed (fresh runs: 1, 2, ...)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", default="coaching-dev")
     parser.add_argument("--untested", action="store_true", help="takeovers learned untested")
@@ -70,6 +71,7 @@ def main() -> None:
             coaching_episodes=tuple(args.episodes),
             coaching_rollouts=args.rollouts,
         ),
+        seed=args.seed,
         layouts=args.layouts,
         settings=coaching_study.Settings(
             args.help_threshold, args.margin, args.max_takeover, args.foresight
