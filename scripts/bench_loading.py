@@ -1,5 +1,7 @@
 """How long ``load_agent`` takes for a Task 4 two-layer agent file, against the context agent's
-own reader in the same run (the ratio is the cost of finding out what kind of file it is).
+own reader in the same run (the ratio is the cost of finding out what kind of file it is); and
+what keeping the demonstrations costs a Task 4 PSL agent file (version 4), in bytes and in
+``PSLAgent.load``'s time, against the same agent saved without them.
 
     PYTHONPATH=. python3 scripts/bench_loading.py --repeats 3
 """
@@ -14,8 +16,10 @@ from pathlib import Path
 
 from psl_gym.agents.contexts import ContextAgent
 from psl_gym.agents.loading import load_agent
+from psl_gym.agents.psl_agent import PSLAgent
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import fit_contexts
+from psl_gym.experiments.training import fit_psl
 
 
 def best_seconds(load, path: Path, repeats: int) -> float:
@@ -49,6 +53,19 @@ def main() -> None:
             }
         )
     )
+    psl = fit_psl(benchmark.demonstrations(job.demonstration_seeds))
+    row = {"demonstrated_events": sum(len(s) for s in psl.demonstrations)}
+    with tempfile.TemporaryDirectory() as folder:
+        kept, bare = Path(folder) / "kept.json.gz", Path(folder) / "bare.json.gz"
+        psl.save(kept)
+        psl.demonstrations = []  # as a file without them (the agent then learns untested)
+        psl.save(bare)
+        for name, path in (("with_demonstrations", kept), ("without", bare)):
+            row[f"{name}_bytes"] = path.stat().st_size
+            row[f"{name}_load_s"] = round(best_seconds(PSLAgent.load, path, args.repeats), 3)
+    row["bytes_ratio"] = round(row["with_demonstrations_bytes"] / row["without_bytes"], 2)
+    row["load_ratio"] = round(row["with_demonstrations_load_s"] / row["without_load_s"], 2)
+    print(json.dumps(row))
 
 
 if __name__ == "__main__":
