@@ -232,7 +232,9 @@ def test_cli_coach_json_and_evaluate_report_help(load_agent_file, datasets_path,
         assert key in report
     assert report["episodes"] == 2 and load_dataset("c-v0").total_episodes == 2
     assert report["tested"] and "untested" not in captured.err
-    assert sum(report["corrections"].values()) >= report["takeovers"] > 0
+    corrections = report["corrections"]
+    assert sum(corrections.values()) >= report["takeovers"] > 0 and corrections["contradicted"]
+    assert PSLAgent.load(out).training["corrections"] == corrections  # the first run's
     evaluation = evaluate_policy_on_env(LOAD, str(load_agent_file), 1, seed=500_010)
     assert evaluation["help_requests"] == 0  # the original agent never asks
     asking = PSLAgent.load(load_agent_file)

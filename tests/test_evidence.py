@@ -57,7 +57,17 @@ def test_weigh_leaves_a_correction_the_demonstrations_agree_with_or_never_saw():
     psl.learn("XABXAB")
     assert weigh(psl, 0, ("X",), Counter()) == "novel"
     assert weigh(psl, 0, ("X",), Counter({"A": 2})) == "agreed"
+    assert weigh(psl, 0, ("X",), Counter({"C": 2, "A": 2})) == "agreed"  # a tie
     assert [str(h) for h in psl.hypotheses()] == ["X⇒A (2,0)", "A⇒B (2,0)", "B⇒X (1,0)"]
+
+
+def test_weigh_counts_a_contradiction_where_the_node_has_the_demonstrated_head_already():
+    psl = PSL()
+    psl.learn("XAXAXAXC")  # X⇒A, then X⇒C beside it
+    number = next(n for n, head in enumerate(psl._heads) if head == "C")
+    assert weigh(psl, number, ("X",), Counter({"A": 5, "C": 1})) == "contradicted"
+    counts = {h.head: (h.hits, h.misses) for h in psl.hypotheses() if h.body == ("X",)}
+    assert counts == {"A": (3, 1), "C": (2, 5)}  # A kept as learned; C counts the 6 places
 
 
 # ------------------------------------------------------------------ the agent
@@ -145,11 +155,42 @@ def test_damaged_demonstrations_are_a_clear_error(tmp_path, demonstrations, prob
         PSLAgent.load(path)
 
 
+@pytest.mark.parametrize("tally", [[], 3, {"novel": "x"}, {"novel": -1}, {"other": 1}])
+def test_a_damaged_corrections_tally_is_a_clear_error(tmp_path, tally):
+    path = tmp_path / "a.json"
+    trained_agent().save(path)
+    document = json.loads(path.read_text())
+    document["training"]["corrections"] = tally
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="'corrections' must count"):
+        PSLAgent.load(path)
+
+
 def test_fitting_again_tests_against_every_demonstration_with_a_new_table():
     agent = trained_agent()
     agent.learn_stages([FAR, STOP, NEAR], [RIGHT, SIDE])
-    table = agent._occurrences
-    agent.fit([[FAR, STOP, NEAR, RIGHT, SIDE]])
-    assert len(agent.demonstrations) == len(DEMOS) + 1 and agent._occurrences is None
-    agent.learn_stages([FAR, STOP, NEAR], [LEFT, SIDE])
-    assert agent._occurrences is not table
+    assert agent.training["corrections"]["contradicted"] == 0  # never demonstrated: novel
+    agent.fit([[FAR, STOP, NEAR, LEFT, SIDE]] * 3)  # now it is, with the other turn
+    assert len(agent.demonstrations) == len(DEMOS) + 3 and agent._occurrences is None
+    agent.learn_stages([SIDE, LEFT, FAR, STOP, NEAR], [RIGHT, SIDE])
+    assert len(agent._occurrences.sequences) == len(DEMOS) + 3
+    assert agent.training["corrections"]["contradicted"] == 1
+    assert agent.library.predict([EPISODE_START, FAR, STOP, NEAR]) == LEFT
+
+
+def test_a_replaced_library_gets_a_new_table():
+    agent = trained_agent()
+    agent.learn_stages([FAR, STOP, NEAR], [RIGHT, SIDE])
+    agent.library = PSL()
+    agent.library.train_until(agent.demonstrations)
+    agent.learn_stages([FAR, FORWARD, FAR, FORWARD, NEAR], [RIGHT, SIDE])
+    assert agent._occurrences.library is agent.library
+    assert agent.training["corrections"]["contradicted"] == 1
+
+
+def test_a_matching_library_learns_takeovers_untested():
+    agent = PSLAgent(PSL(confidence_update="matching"))
+    agent.fit(DEMOS)
+    assert agent.demonstrations and not agent.tests_corrections
+    agent.learn_stages([FAR, FORWARD, FAR, FORWARD, NEAR], [RIGHT, SIDE])
+    assert "corrections" not in agent.training

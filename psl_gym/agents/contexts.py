@@ -268,6 +268,7 @@ class ContextAgent:
             )
             agent.training["episodes"] = len(sequences)
             agent.training["longest_stand"] = max(map(longest_stand, sequences), default=0)
+            agent.demonstrations = []  # a context is not coached, and its file keeps none
             agents[name] = agent
         made = cls(agents, **options)
         if composites:

@@ -227,16 +227,10 @@ class PSLAgent:
         correction holds where its history recurs and does not override, elsewhere, what the
         demonstrations taught after the same recent events.
 
-        Each correction is then tested against the demonstrations
-        (:mod:`psl_gym.learners.evidence`): where its body occurred there and something else
-        usually followed, that joins it with the demonstrations' counts, and the correction
-        counts those occurrences too, so it wins only where they did not contradict it (one
-        pass would otherwise let a correction seen once outweigh, by depth, what they did many
-        times). ``training["corrections"]`` tallies the outcomes. The table behind the test is
-        built at the first takeover after ``fit``; an agent with no demonstrations (a file
-        written before version 4) learns takeovers untested, and so does a library with
-        ``confidence_update="matching"``, whose new hypotheses count every past occurrence of
-        their bodies already.
+        Each correction is then tested against the demonstrations, so that one seen once does
+        not outweigh by depth what they did many times (:mod:`psl_gym.learners.evidence`,
+        ``docs/psl.md``); ``training["corrections"]`` tallies the outcomes. Untested: an agent
+        without demonstrations (a file before version 4) and a ``"matching"`` library.
         """
         history = _started(context)[-self._history_cap :]
         sequence = [*history, *events]
@@ -249,7 +243,7 @@ class PSLAgent:
         specific = self.library.confidence_update == "authors"
         start, size = max(len(history), 1), len(self.library)
         trace = self.library.learn(sequence, start=start, specific=specific)
-        if specific and self.demonstrations:
+        if self.tests_corrections:
             self._test_corrections(sequence, start, size, trace.sizes)
         self.training["online_events"] = self.training.get("online_events", 0) + len(events)
         self._history_cap = max(int(self.library.stats()["max_length"]), 1)
@@ -261,16 +255,25 @@ class PSLAgent:
                 self._known_observations = np.concatenate([self._known_observations, rows])
         return trace
 
+    @property
+    def tests_corrections(self) -> bool:
+        """Whether :meth:`learn_stages` tests its corrections against the demonstrations."""
+        return bool(self.demonstrations) and self.library.confidence_update == "authors"
+
     def _test_corrections(
         self, sequence: list[Event], start: int, size: int, sizes: Sequence[int]
     ) -> None:
         """Weigh each hypothesis the last ``learn`` made against the demonstrations."""
-        if self._occurrences is None:
-            self._occurrences = Occurrences(self.library, self.demonstrations)
+        table = self._occurrences
+        if (
+            table is None
+            or table.library is not self.library
+            or table.size != len(self.demonstrations)
+        ):  # made at the first takeover, again if the library or demonstrations were replaced
+            table = self._occurrences = Occurrences(self.library, self.demonstrations)
         tally = self.training.setdefault("corrections", dict.fromkeys(OUTCOMES, 0))
         for number, body in list(new_hypotheses(self.library, sequence, start, size, sizes)):
-            counts = self._occurrences.counts(self.library, body)
-            outcome = weigh(self.library, number, body, counts)
+            outcome = weigh(self.library, number, body, table.counts(self.library, body))
             tally[outcome] = tally.get(outcome, 0) + 1
 
     def familiarity_after(self, memory: EnvMemory, levels: ObservationEvent) -> float:
@@ -471,6 +474,15 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
     training = entry["training"]
     if not isinstance(training, dict):
         raise ValueError(f"'training' must be an object, got {short_repr(training)}")
+    tally = training.get("corrections", {})
+    if not (
+        isinstance(tally, dict)
+        and set(tally) <= set(OUTCOMES)
+        and all(type(count) is int and count >= 0 for count in tally.values())
+    ):
+        raise ValueError(
+            f"'corrections' must count {', '.join(OUTCOMES)} in whole numbers: {short_repr(tally)}"
+        )
     agent = PSLAgent(
         PSL.from_dict(_library_from_json(entry["library"])),
         env_ids=env_ids_from_json(entry["env_ids"]),

@@ -14,8 +14,9 @@ The agent file ``--out`` is saved after every episode; the episodes go to the Mi
 ``{"episodes", "takeovers", "teacher_seconds", "agent_seconds", "successes", ...}``.
 
 Each correction is tested against the demonstrations the agent was trained on (``"corrections"``
-counts what they said: novel, agreed, contradicted). An agent file written before version 4
-holds no demonstrations: its takeovers are learned untested, and a note on stderr says so.
+counts this run's by what they said: novel, agreed, contradicted). An agent file written before
+version 4 holds no demonstrations: its takeovers are learned untested, and a note on stderr
+says so.
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if not report["tested"]:
         print(
-            f"psl-gym coach: {args.agent} holds no demonstrations (an agent file before "
+            f"psl-gym coach: {args.agent} holds no demonstrations (as agent files before "
             "version 4), so its takeovers were learned untested; train it again to test them",
             file=sys.stderr,
         )

@@ -53,6 +53,7 @@ from psl_gym.data.episodes import DeferredInterrupts, EpisodeRecorder
 from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds, normalized_action
 from psl_gym.errors import FileFormatError, InputError
 from psl_gym.experiments.evaluation import StuckDetector
+from psl_gym.learners.evidence import OUTCOMES
 
 DEFAULT_HELP_THRESHOLD = 0.2  # familiarity (0..1) below which the agent asks (Task 1 dev runs)
 HAND_BACK_MARGIN = 0.3  # the teacher hands back once the familiarity is this far above it
@@ -365,6 +366,7 @@ def coach_agent(
     except ValueError as exc:
         raise InputError(str(exc)) from None
     hand_back_above = min(1.0, (agent.help_threshold or 0.0) + HAND_BACK_MARGIN)
+    tally_before = dict(agent.training.get("corrections", {}))
     kwargs = dict(env_kwargs or {})
     if teacher == "keyboard" and env_id in SIMULATED_ENV_IDS:
         kwargs.setdefault("render_mode", "rgb_array")  # the window shows the arena
@@ -411,13 +413,19 @@ def coach_agent(
             raise
         finally:
             env.close()
-    return coaching_report(env_id, coach.name, played, agent)
+    return coaching_report(env_id, coach.name, played, agent, tally_before)
 
 
 def coaching_report(
-    env_id: str, teacher: str, played: Sequence[CoachedEpisode], agent: PSLAgent
+    env_id: str,
+    teacher: str,
+    played: Sequence[CoachedEpisode],
+    agent: PSLAgent,
+    tally_before: dict[str, int] | None = None,
 ) -> dict[str, Any]:
-    """The figures of a coaching run (``psl-gym coach --json``)."""
+    """The figures of a coaching run (``psl-gym coach --json``); ``tally_before``: the agent's
+    ``training["corrections"]`` before the run."""
+    tally, tally_before = agent.training.get("corrections", {}), tally_before or {}
     takeovers = [t for episode in played for t in episode.takeovers]
     phases: dict[str, int] = {}
     for takeover in takeovers:
@@ -435,9 +443,11 @@ def coaching_report(
         "successes": sum(e.success for e in played),
         "learned_events": sum(t.learned_events for t in takeovers),
         "library_size": len(agent.library),
-        # the agent's corrections so far by what its demonstrations said (learn_stages)
-        "corrections": dict(agent.training.get("corrections", {})),
-        "tested": bool(agent.demonstrations),
+        # this run's corrections by what the demonstrations said of them (learn_stages)
+        "corrections": {
+            outcome: tally.get(outcome, 0) - tally_before.get(outcome, 0) for outcome in OUTCOMES
+        },
+        "tested": agent.tests_corrections,
         "interrupted": any(e.interrupted for e in played),
         "per_episode": [
             {

@@ -39,19 +39,20 @@ OUTCOMES = ("novel", "agreed", "contradicted")  # what the training sequences sa
 class Occurrences:
     """Where the bodies of ``library``'s hypotheses occurred in ``sequences``.
 
-    For every stage ``t`` of every sequence and every node with hypotheses that the history
-    before ``t`` matched, the table lists the place under (node, the event before the node's
-    body), and under (root, the event before ``t``): one walk per stage, as a learning step's.
-    A body's counts then come from the places of its longest suffix whose node had hypotheses
-    when the table was built, those where the rest of the body came before too, so no sequence
-    is scanned; with no entry for that suffix and the event before it, the body never occurred
-    (most corrections: the agent's own history is in them), which costs one lookup. Nodes made
-    later (corrections) are not in the table; their bodies' shorter suffixes are, and give the
-    same counts.
+    The table lists every stage ``t`` under (node, the event before the node's body) for each
+    node with hypotheses that the history before ``t`` matched, and under (root, the event
+    before ``t``): one walk per stage, as a learning step's. A body's counts come from the
+    places of its longest suffix whose node was indexed, filtered by the rest of the body; no
+    entry there means the body never occurred (one lookup). Nodes made later are not indexed;
+    their shorter suffixes give the same counts.
     """
 
     def __init__(self, library: PSL, sequences: Sequence[Sequence[Hashable]]) -> None:
-        self.sequences = [list(sequence) for sequence in sequences]
+        # lists (the lookup compares list slices); the caller's own lists are not copied
+        self.sequences = [s if isinstance(s, list) else list(s) for s in sequences]
+        if len(self.sequences) >= 2**31 or any(len(s) >= 2**32 for s in self.sequences):
+            raise ValueError("an occurrence table holds at most 2**31 sequences of 2**32 events")
+        self.library, self.size = library, len(self.sequences)  # what it was built for
         # (node, event before its body) -> places, each (sequence << 32) | t (as PSL's matching
         # places: typed arrays, since a Task 4 agent has a quarter of a million of them)
         self._table: dict[tuple, array] = {}
@@ -124,7 +125,7 @@ def weigh(library: PSL, number: int, body: Sequence[Hashable], counts: Counter) 
         return "novel"
     head = library._heads[number]
     shown, shown_count = counts.most_common(1)[0]
-    if shown == head:
+    if counts.get(head, 0) >= shown_count:  # a tie with another event contradicts nothing
         return "agreed"
     node = library._root
     for event in reversed(body):

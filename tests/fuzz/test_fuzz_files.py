@@ -171,6 +171,7 @@ def good_agent() -> PSLAgent:
         observation_space=observation_space(), action_space=action_space(), env_ids=[FAKE_ID]
     )
     agent.fit([EVENTS, EVENTS[:4]], max_passes=3)
+    agent.learn_stages(EVENTS[:3], [(20, 20), EVENTS[0]])  # a tested correction on file too
     return agent
 
 
