@@ -155,6 +155,31 @@ def test_damaged_demonstrations_are_a_clear_error(tmp_path, demonstrations, prob
         PSLAgent.load(path)
 
 
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("online_events", None),
+        ("online_events", "3"),
+        ("longest_stand", 2.5),
+        ("passes", "x"),
+        ("longest_stand", None),
+    ],
+)
+def test_training_counts_the_agent_computes_with_must_be_whole_numbers(tmp_path, key, value):
+    path = tmp_path / "a.json"
+    agent = trained_agent()
+    agent.learn_stages([FAR, STOP, NEAR], [RIGHT, SIDE])
+    agent.save(path)
+    document = json.loads(path.read_text())
+    document["training"][key] = value
+    path.write_text(json.dumps(document))
+    if key == "passes" or (key == "longest_stand" and value is None):  # not computed with / unknown
+        PSLAgent.load(path).learn_stages([FAR, STOP, NEAR], [LEFT, SIDE])
+        return
+    with pytest.raises(FileFormatError, match=f"training '{key}' must be a whole number"):
+        PSLAgent.load(path)
+
+
 @pytest.mark.parametrize("tally", [[], 3, {"novel": "x"}, {"novel": -1}, {"other": 1}])
 def test_a_damaged_corrections_tally_is_a_clear_error(tmp_path, tally):
     path = tmp_path / "a.json"

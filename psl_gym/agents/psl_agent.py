@@ -95,6 +95,8 @@ FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has n
 DEFAULT_FALLBACK = "nearest"
 DEFAULT_HELP_TAU = 10.0  # stages (1 s): the time constant of the familiarity behind help
 HELP_AFTER_UNMATCHED = 5  # stages in a row with no action predicted (0.5 s): it asks
+# training figures the agents compute with after loading (whole numbers; True: may be null)
+TRAINING_COUNTS = {"online_events": False, "longest_stand": True}
 
 
 @dataclass(frozen=True)
@@ -474,6 +476,10 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
     training = entry["training"]
     if not isinstance(training, dict):
         raise ValueError(f"'training' must be an object, got {short_repr(training)}")
+    for key, nullable in TRAINING_COUNTS.items():  # the figures the agent goes on counting with
+        count = training.get(key, 0)
+        if not ((count is None and nullable) or (type(count) is int and count >= 0)):
+            raise ValueError(f"training '{key}' must be a whole number, got {short_repr(count)}")
     tally = training.get("corrections", {})
     if not (
         isinstance(tally, dict)
