@@ -159,6 +159,28 @@ def test_an_interrupted_run_keeps_what_finished_and_says_it_is_partial(monkeypat
     assert (out / "rollouts.csv").read_text().count("\n") == 2  # header and the one rollout
 
 
+def job_that_fails(job):
+    """A worker's job (module level: the pool pickles it by name)."""
+    if job == "stop":
+        raise KeyboardInterrupt
+    if job == "bad":
+        raise ValueError("a job failed")
+    return job
+
+
+@pytest.mark.parametrize("failing", ["stop", "bad"])
+def test_a_job_failing_in_a_worker_process_stops_the_run_with_its_own_error(failing):
+    # the pool's processes are gone once it shuts down: this once raised AttributeError
+    jobs = ["ok", failing, "ok"]
+    kwargs = dict(workers=2, run=job_that_fails, cost=lambda job: 1)
+    if failing == "bad":
+        with pytest.raises(ValueError, match="a job failed"):
+            bench.run_jobs(jobs, **kwargs)
+        return
+    results, interrupt = bench.run_jobs(jobs, **kwargs)
+    assert isinstance(interrupt, KeyboardInterrupt) and set(results) <= {"ok"}
+
+
 def test_the_cli_prints_one_json_object_and_writes_its_files(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["benchmark", protocol.UNLOAD, "--agent", "teacher", "--sets", "1", "--rollouts", "2"]
