@@ -37,7 +37,7 @@ def test_the_table_counts_what_a_scan_counts_for_every_body_the_library_holds(tr
     for events in taught:  # nodes made after the table was built, as corrections are
         psl.learn(events, specific=True)
     for body, _ in psl._walk():
-        assert occurrences.counts(psl, body) == scanned(trained, body), body
+        assert occurrences.counts(body) == scanned(trained, body), body
 
 
 @settings(max_examples=100, deadline=None)

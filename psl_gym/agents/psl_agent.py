@@ -275,7 +275,7 @@ class PSLAgent:
             table = self._occurrences = Occurrences(self.library, self.demonstrations)
         tally = self.training.setdefault("corrections", dict.fromkeys(OUTCOMES, 0))
         for number, body in list(new_hypotheses(self.library, sequence, start, size, sizes)):
-            outcome = weigh(self.library, number, body, table.counts(self.library, body))
+            outcome = weigh(self.library, number, body, table.counts(body))
             tally[outcome] = tally.get(outcome, 0) + 1
 
     def familiarity_after(self, memory: EnvMemory, levels: ObservationEvent) -> float:

@@ -417,7 +417,8 @@ def _run_in_processes(
         for future in concurrent.futures.as_completed(futures):
             finished(futures[future], future.result())
     except BaseException:
-        processes = getattr(pool, "_processes", None) or {}  # None once the pool is broken
+        # taken before shutdown, which sets the pool's _processes to None
+        processes = getattr(pool, "_processes", None) or {}
         pool.shutdown(wait=False, cancel_futures=True)
         for process in list(processes.values()):
             process.terminate()  # a rollout in progress would hold the run for minutes

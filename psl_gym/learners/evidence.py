@@ -19,9 +19,9 @@ library's internals).
 'C'
 >>> list(new_hypotheses(psl, "YXAC", 3, size, trace.sizes))
 [(3, ('X', 'A'))]
->>> occurrences.counts(psl, ("X", "A"))
+>>> occurrences.counts(("X", "A"))
 Counter({'B': 3})
->>> weigh(psl, 3, ("X", "A"), occurrences.counts(psl, ("X", "A"))), psl.predict("YXA")
+>>> weigh(psl, 3, ("X", "A"), occurrences.counts(("X", "A"))), psl.predict("YXA")
 ('contradicted', 'B')
 """
 
@@ -76,9 +76,11 @@ class Occurrences:
         """The places in the table."""
         return sum(len(places) for places in self._table.values())
 
-    def counts(self, library: PSL, body: Sequence[Hashable]) -> Counter:
-        """How often each event followed ``body`` in the sequences."""
-        length, nodes, node = len(body), [library._root], library._root
+    def counts(self, body: Sequence[Hashable]) -> Counter:
+        """How often each event followed ``body`` in the sequences (the nodes of its suffixes
+        are looked up in the library the table was built for, as it is now)."""
+        root = self.library._root
+        length, nodes, node = len(body), [root], root
         for event in reversed(body):  # nodes[k]: the node of body[-k:]
             node = (node.children or {}).get(event)
             if node is None:
