@@ -1,8 +1,11 @@
-"""What a demonstration set shows PSL: its observation events, and how often the teacher's key
-changed with nothing new in the observation for the half second before.
+"""What a demonstration set shows PSL: its observation events, how often the teacher's key
+changed with nothing new in the observation for the half second before, and what the forward
+sensors read where the teacher began a turn.
 
 The teacher steers on the pose it sees from above; a key change that follows 0.5 s of an
 unchanged observation event (longer than its 0.2-0.4 s reaction time) has no cause PSL can see.
+A turn is a rotation that brings the robot to a new quarter-turn heading (a corner, the turn
+after loading); its start is found from the true pose, which only this analysis reads.
 
     PYTHONPATH=. python3 scripts/demo_stats.py --set 0
 """
@@ -11,6 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+
+import numpy as np
 
 from psl_gym.agents.encoding import EventEncoder
 from psl_gym.agents.psl_agent import demonstration_events
@@ -18,6 +24,22 @@ from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.experiments import benchmark, protocol
 
 UNCHANGED_STAGES = 5  # 0.5 s at 10 Hz
+FORWARD_SENSORS = slice(1, 5)  # the 45-degree and the two front sensors
+TURNING_RAD = 0.002  # per stage: less is standing or driving straight
+
+
+def turn_starts(headings_rad: np.ndarray) -> list[int]:
+    """First stages of the rotations that bring the robot to a new quarter-turn heading."""
+    unwrapped = np.unwrap(headings_rad)
+    quarter = np.round(unwrapped / (math.pi / 2))
+    starts = set()
+    for change in np.nonzero(np.diff(quarter))[0]:
+        sign = np.sign(quarter[change + 1] - quarter[change])
+        stage = int(change)
+        while stage > 0 and (unwrapped[stage] - unwrapped[stage - 1]) * sign > TURNING_RAD:
+            stage -= 1
+        starts.add(stage)
+    return sorted(starts)
 
 
 def main() -> None:
@@ -32,8 +54,14 @@ def main() -> None:
         demos = benchmark.demonstrations([(task, tuple(seeds))])
         sequences = demonstration_events(demos, EventEncoder())
         observations, actions, changes, unseen, stages = set(), set(), 0, 0, 0
-        for sequence in sequences:
+        all_far = turns = turns_seen = 0
+        for episode, sequence in zip(demos.episodes, sequences, strict=True):
             seen, sent = sequence[0::2], sequence[1::2]
+            all_far += sum(not any(view) for view in seen[1:])
+            headings = np.asarray([info["pose"][2] for info in episode.infos])
+            for stage in turn_starts(headings):
+                turns += 1
+                turns_seen += any(seen[stage][FORWARD_SENSORS])
             observations.update(seen)
             actions.update(sent)
             stages += len(sent)
@@ -51,6 +79,9 @@ def main() -> None:
                     "action_events": len(actions),
                     "key_changes_per_s": round(changes / (stages * STAGE_DURATION_S), 2),
                     "changes_after_unchanged_0_5_s": round(unseen / max(changes, 1), 3),
+                    "stages_all_far": round(all_far / max(stages, 1), 3),
+                    "turns": turns,
+                    "turns_begun_with_a_forward_sensor_above_far": turns_seen,
                 }
             )
         )
