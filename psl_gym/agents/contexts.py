@@ -69,6 +69,7 @@ from psl_gym.agents.psl_agent import (
     EnvMemory,
     PSLAgent,
     agent_from_json,
+    agent_to_json,
     batched_predict,
     encoder_from_json,
     env_ids_from_json,
@@ -509,17 +510,7 @@ class ContextAgent:
             path,
             {
                 "contexts": [
-                    {
-                        "name": name,
-                        "env_ids": agent.env_ids,
-                        "library": agent.library.to_dict(),
-                        "fallback": agent.fallback,
-                        "training": agent.training,
-                        "observations_after": [
-                            [list(action), sorted(list(event) for event in events)]
-                            for action, events in sorted(agent.observations_after.items())
-                        ],
-                    }
+                    {"name": name, **agent_to_json(agent)}
                     for name, agent in zip(self.contexts, self.agents, strict=True)
                 ],
                 "upper": None if self.upper is None else self.upper.to_dict(),

@@ -416,19 +416,12 @@ class PSLAgent:
         write_json_atomic(
             path,
             {
-                "library": self.library.to_dict(),
+                **agent_to_json(self),
                 "encoder": self.encoder.to_dict(),
                 "max_speed": self.max_speed,
-                "env_ids": self.env_ids,
                 "observation_space": space_to_json(self.observation_space),
                 "action_space": space_to_json(self.action_space),
-                "training": self.training,
-                "fallback": self.fallback,
                 "help": {"threshold": self.help_threshold, "tau": self.help_tau},
-                "observations_after": [
-                    [list(action), sorted(list(event) for event in events)]
-                    for action, events in sorted(self.observations_after.items())
-                ],
                 "demonstrations": demonstrations_to_json(self.demonstrations),
             },
             file_format=AGENT_FILE_FORMAT,
@@ -467,6 +460,21 @@ class PSLAgent:
             problem = f"damaged PSL agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
         return agent
+
+
+def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
+    """What :func:`agent_from_json` reads: the agent's library, env ids, training, fallback and
+    ``observations_after`` (a two-layer file holds one such entry per context)."""
+    return {
+        "library": agent.library.to_dict(),
+        "env_ids": agent.env_ids,
+        "training": agent.training,
+        "fallback": agent.fallback,
+        "observations_after": [
+            [list(action), sorted(list(event) for event in events)]
+            for action, events in sorted(agent.observations_after.items())
+        ],
+    }
 
 
 def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
