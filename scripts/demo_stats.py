@@ -1,6 +1,6 @@
 """What a demonstration set shows PSL: its observation events, how often the teacher's key
 changed with nothing new in the observation for the half second before, and what the forward
-sensors read where the teacher began a turn.
+sensors read where the teacher began a turn and where it first stopped.
 
 The teacher steers on the pose it sees from above; a key change that follows 0.5 s of an
 unchanged observation event (longer than its 0.2-0.4 s reaction time) has no cause PSL can see.
@@ -54,7 +54,7 @@ def main() -> None:
         demos = benchmark.demonstrations([(task, tuple(seeds))])
         sequences = demonstration_events(demos, EventEncoder())
         observations, actions, changes, unseen, stages = set(), set(), 0, 0, 0
-        all_far = turns = turns_seen = 0
+        all_far = turns = turns_seen = stops = stops_seen = 0
         for episode, sequence in zip(demos.episodes, sequences, strict=True):
             seen, sent = sequence[0::2], sequence[1::2]
             all_far += sum(not any(view) for view in seen[1:])
@@ -62,6 +62,12 @@ def main() -> None:
             for stage in turn_starts(headings):
                 turns += 1
                 turns_seen += any(seen[stage][FORWARD_SENSORS])
+            first_stop = next(  # the first stop after driving: at the cylinder, the corner
+                (k for k in range(1, len(sent)) if sent[k] == (0, 0) != sent[k - 1]), None
+            )
+            if first_stop is not None:
+                stops += 1
+                stops_seen += any(seen[first_stop][FORWARD_SENSORS])
             observations.update(seen)
             actions.update(sent)
             stages += len(sent)
@@ -82,6 +88,8 @@ def main() -> None:
                     "stages_all_far": round(all_far / max(stages, 1), 3),
                     "turns": turns,
                     "turns_begun_with_a_forward_sensor_above_far": turns_seen,
+                    "first_stops": stops,
+                    "first_stops_with_a_forward_sensor_above_far": stops_seen,
                 }
             )
         )
