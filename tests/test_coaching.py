@@ -216,6 +216,71 @@ def test_ctrl_c_keeps_the_agent_file_and_the_dataset(
     assert b"teacher" in list(last.infos["driver"])  # h5py gives the strings as bytes
 
 
+class QuittingCoach(AlwaysTeacher):
+    """The keyboard coach of a person who drives from the first stage and presses escape."""
+
+    name = "keyboard"
+
+    def __init__(self, env, quit_at=30):
+        super().__init__(env)
+        self.quit_at = quit_at
+
+    def act(self, observation):
+        action = super().act(observation)
+        self.quit = self.stages == self.quit_at
+        return action
+
+
+def test_escape_ends_a_keyboard_session_normally_and_an_overwrite_is_kept(
+    load_agent_file, datasets_path, tmp_path, monkeypatch
+):
+    out = tmp_path / "coached.json.gz"
+    coach_agent(LOAD, load_agent_file, out, episodes=1, seed=500_000, dataset_id="c-v0")
+    monkeypatch.setattr(coaching, "KeyboardCoach", QuittingCoach)
+    report = coach_agent(
+        LOAD, load_agent_file, out, episodes=3, teacher="keyboard", seed=500_001,
+        dataset_id="c-v0", overwrite=True,
+    )  # fmt: skip
+    assert report["episodes"] == 1 and not report["interrupted"]
+    dataset = load_dataset("c-v0")  # the session replaced the old dataset
+    assert dataset.total_episodes == 1 and dataset.total_steps == 30
+    assert dataset[0].truncations[-1]
+    # what the person drove up to the escape is learned
+    assert PSLAgent.load(out).training["online_events"] == 2 * 30
+
+
+def test_an_unwritable_out_fails_before_any_coaching(
+    load_agent_file, datasets_path, tmp_path, monkeypatch
+):
+    played = []
+    monkeypatch.setattr(coaching, "coach_episode", lambda *a, **k: played.append(1))
+    folder = tmp_path / "a-folder"
+    folder.mkdir()
+    with pytest.raises(OSError, match="folder"):
+        coach_agent(LOAD, load_agent_file, folder, dataset_id="c-v0")
+    assert not played and not any(datasets_path.rglob("*"))
+
+
+def test_a_save_that_fails_after_an_episode_still_closes_the_dataset(
+    load_agent_file, datasets_path, tmp_path, monkeypatch
+):
+    out = tmp_path / "x.json"
+    coach_agent(LOAD, load_agent_file, out, episodes=1, seed=500_000, dataset_id="c-v0")
+    save, saves = PSLAgent.save, []
+
+    def save_once(self, path):
+        saves.append(1)
+        if len(saves) > 1:
+            raise OSError("disk full")
+        save(self, path)
+
+    monkeypatch.setattr(PSLAgent, "save", save_once)
+    with pytest.raises(OSError, match="disk full"):
+        coach_agent(LOAD, load_agent_file, out, episodes=2, dataset_id="c-v0", overwrite=True)
+    assert not [p for p in datasets_path.rglob("*") if ".partial" in p.name]
+    assert load_dataset("c-v0").total_episodes == 1  # the old dataset, as it was
+
+
 def test_an_agent_of_another_env_is_refused(load_agent_file, tmp_path):
     with pytest.raises(InputError, match="trained on"):
         coach_agent("KheperaCorridor-v0", load_agent_file, tmp_path / "x.json")

@@ -245,7 +245,8 @@ def coach_episode(
     takeover as it ends (and one still running when the episode ends).
 
     An interrupt (``interrupts.check``) ends the episode after the step, with
-    ``interrupted`` set and the takeover that was running not learned.
+    ``interrupted`` set and the takeover that was running not learned. The keyboard coach's
+    escape (``coach.quit``) ends it there too, as a normal end: what the person drove is learned.
     """
     max_speed = agent.max_speed
     recorder = EpisodeRecorder(seed=seed)
@@ -307,14 +308,16 @@ def coach_episode(
         episode.success = episode.success or bool(info.get("is_success", False))
         stage += 1
         done = terminated or truncated
-        if (interrupts is not None and interrupts.interrupted) or coach.quit:
+        if interrupts is not None and interrupts.interrupted:
             episode.interrupted = True
+            break
+        if coach.quit:  # the person ended the session (escape): a normal end
             break
     if takeover is not None and not episode.interrupted:  # the episode ended it: keep it
         events.append(agent.encoder.observation_event(observation, memory.levels))
         learn_takeover()
-    if episode.interrupted and not (recorder.terminations[-1] or recorder.truncations[-1]):
-        recorder.truncations[-1] = True
+    if not done and not (recorder.terminations[-1] or recorder.truncations[-1]):
+        recorder.truncations[-1] = True  # cut short: by an interrupt or the person's escape
     return episode
 
 
@@ -344,7 +347,10 @@ def coach_agent(
 
     Ctrl-C or SIGTERM takes effect after the current step: the agent file keeps every takeover
     completed before it, the dataset every episode (the interrupted one truncated there), and
-    the interrupt is raised again.
+    the interrupt is raised again. The keyboard coach's escape ends the session there as a
+    normal end: the dataset keeps that episode, truncated, and an overwrite is committed.
+    ``out`` is written first with the agent as loaded, so a path that cannot be written fails
+    before any coaching.
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -377,6 +383,7 @@ def coach_agent(
         env, agent = make_env_and_policy(env_id, agent, kwargs)
         writer = None
         try:
+            agent.save(out)  # a path that cannot be written fails now, before any coaching
             coach = ScriptedCoach(env) if teacher == "teacher" else KeyboardCoach(env)
             if dataset_id is not None:
                 writer = DatasetWriter(
@@ -400,16 +407,18 @@ def coach_agent(
                 if writer is not None and len(episode.recorder):
                     writer.add(episode.recorder)
                 agent.save(out)
-                if episode.interrupted:
+                if episode.interrupted or coach.quit:
                     break
             if writer is not None:
                 # an interrupted overwrite leaves the old dataset as it was (as recording does)
                 interrupted = bool(played) and played[-1].interrupted
                 writer.close(commit=not (interrupted and writer.replacing))
         except BaseException:
-            agent.save(out)  # what the takeovers so far taught is kept
-            if writer is not None:
-                writer.close(commit=False)
+            try:
+                agent.save(out)  # what the takeovers so far taught is kept
+            finally:
+                if writer is not None:  # even where the save fails too
+                    writer.close(commit=False)
             raise
         finally:
             env.close()
