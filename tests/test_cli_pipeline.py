@@ -199,3 +199,32 @@ def test_bc_and_ppo_go_to_the_baselines_trainers(datasets_path, tmp_path, capsys
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # not importable
     assert main(["train", "a-v0", "--algo", "bc", "--out", out]) == 2
     assert "need torch, stable-baselines3 and safetensors" in capsys.readouterr().err
+
+
+def test_evaluate_refuses_a_plot_path_before_any_episode_and_keeps_the_report(
+    datasets_path, tmp_path, capsys, monkeypatch
+):
+    from psl_gym.cli import evaluate
+    from psl_gym.errors import InputError
+
+    record_dataset(FAKE_ID, "wall-v0", episodes=1, agent=DriveToWall(), progress=False)
+    agent = tmp_path / "good.json"
+    assert main(["train", "wall-v0", "--out", str(agent)]) == 0
+    capsys.readouterr()
+    argv = ["evaluate", FAKE_ID, "--agent", str(agent), "--dataset", "wall-v0", "--no-progress"]
+    played = evaluate.evaluate_policy_on_env
+
+    def must_not_play(*args, **kwargs):
+        raise AssertionError("an episode was played")
+
+    monkeypatch.setattr(evaluate, "evaluate_policy_on_env", must_not_play)
+    status, _, err = run_cli(capsys, *argv, "--plot", str(tmp_path))  # a folder
+    assert status == 2 and "is a folder" in err
+
+    def plot_fails(*args, **kwargs):
+        raise InputError("the plot failed")
+
+    monkeypatch.setattr(evaluate, "evaluate_policy_on_env", played)
+    monkeypatch.setattr(evaluate, "plot_demonstration_and_repetition", plot_fails)
+    status, out, err = run_cli(capsys, *argv, "--plot", str(tmp_path / "p.png"))
+    assert status == 2 and "the plot failed" in err and "success rate" in out

@@ -33,6 +33,8 @@ from psl_gym.experiments.evaluation import (
     evaluate_policy_on_env,
     plot_demonstration_and_repetition,
 )
+from psl_gym.experiments.plotting import require_matplotlib
+from psl_gym.fileio import check_writable
 
 
 def format_report(report: dict[str, Any]) -> str:
@@ -108,8 +110,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is None:
         args.seed = default_seed(args.env_id)
     with user_errors():
-        if args.plot:
-            check_dataset_env_id(load_dataset(args.dataset), args.env_id)  # before any episode
+        if args.plot:  # before any episode: a run on the robot is not repeated for a typo
+            check_dataset_env_id(load_dataset(args.dataset), args.env_id)
+            require_matplotlib()
+            check_writable(args.plot)
         report = evaluate_policy_on_env(
             args.env_id,
             args.agent,
@@ -120,7 +124,18 @@ def run(args: argparse.Namespace) -> int:
             progress=not (args.no_progress or args.json),
             any_env=args.any_env,
         )
-        if args.plot:
+    if args.json:
+        compact = {
+            **report,
+            "per_episode": [
+                {k: v for k, v in r.items() if k != "poses"} for r in report["per_episode"]
+            ],
+        }
+        print(json.dumps(compact), flush=True)
+    else:
+        print(format_report(report), flush=True)
+    if args.plot:  # after the report, which a failing plot must not take with it
+        with user_errors():
             plot_demonstration_and_repetition(
                 args.dataset,
                 args.agent,
@@ -130,16 +145,6 @@ def run(args: argparse.Namespace) -> int:
                 env_kwargs=dict(args.env_kwarg),
                 any_env=args.any_env,
             )
-    if args.json:
-        compact = {
-            **report,
-            "per_episode": [
-                {k: v for k, v in r.items() if k != "poses"} for r in report["per_episode"]
-            ],
-        }
-        print(json.dumps(compact))
-    else:
-        print(format_report(report))
-        if args.plot:
+        if not args.json:
             print(f"trajectory plot: {args.plot}")
     return 0
