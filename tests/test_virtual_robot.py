@@ -5,6 +5,7 @@ import contextlib
 import math
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -331,6 +332,26 @@ def test_the_simulated_world_backs_the_robot():
 def test_the_command_line_serves_the_simulated_world():
     with _command_line_robot("--instant") as port, KheperaDriver(port, timeout_s=1.0) as khepera:
         assert len(khepera.read_proximity()) == 8
+
+
+def test_sigterm_ends_the_command_line_robot_with_exit_status_143():
+    """errors.Terminated's exit status, as every psl-gym command exits on SIGTERM (was 0)."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "psl_gym", "virtual-robot", "KheperaLoad-v0", "--stub-world"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = process.stdout.readline().strip()
+        with KheperaDriver(port, timeout_s=1.0) as khepera:
+            khepera.read_proximity()  # it serves: the signal lands in serve_forever
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(timeout=10) == 143
+        assert "terminated (SIGTERM)" in process.stderr.read()
+    finally:
+        process.kill()
+        process.wait(timeout=10)
 
 
 def test_the_command_line_refuses_a_bad_env_id():

@@ -1,6 +1,8 @@
 """Serve a virtual Khepera II on a pseudo-terminal, backed by a simulated env's world.
 
 The first line printed is the port's path, to pass as ``port=`` to ``KheperaSerial-v0``.
+Ctrl-C stops it (exit status 0: the way to end it); SIGTERM too, with exit status 143 as for
+every command, so that a supervisor sees the robot was terminated.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import sys
 
 from psl_gym.cli.common import CommandError, user_errors
 from psl_gym.envs.hardware.virtual_robot import DEFAULT_BANNER, VirtualRobot, make_world
+from psl_gym.errors import Terminated
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,8 +56,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"virtual Khepera II on {robot.port} ({rate}); Ctrl-C to stop", file=sys.stderr)
     try:
         robot.serve_forever()
+    except Terminated:
+        raise  # the command line reports it and exits 143
     except KeyboardInterrupt:
-        pass
+        pass  # Ctrl-C, as the message above says, is how it ends
     finally:
         robot.close()
         if env is not None:
