@@ -17,8 +17,8 @@ import pytest
 
 import psl_gym  # noqa: F401  (registers the ids)
 from psl_gym.envs import spaces
-from psl_gym.envs.hardware import ProtocolError, RobotDisconnected, RobotTimeout
-from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
+from psl_gym.envs.hardware import KheperaDriver, ProtocolError, RobotDisconnected, RobotTimeout
+from psl_gym.envs.hardware.serial_env import MAX_AGENT_SHARE, KheperaSerialEnv, StageClock
 from psl_gym.envs.hardware.stub_world import StubWorld
 from psl_gym.envs.hardware.virtual_robot import VirtualRobot
 
@@ -104,6 +104,87 @@ def test_bad_arguments_are_clear_errors(robot):
         KheperaSerialEnv(port=robot.port, render_mode="human")
     with pytest.raises(ValueError, match="max_speed"):
         KheperaSerialEnv(port=robot.port, max_speed=500)
+
+
+@pytest.mark.parametrize("value", [math.inf, 1e300, math.nan, 0.0, -1.0])
+@pytest.mark.parametrize(
+    ("argument", "make"),
+    [
+        ("timeout_s", lambda port, value: KheperaDriver(port, timeout_s=value)),
+        ("timeout_s", lambda port, value: KheperaSerialEnv(port=port, timeout_s=value)),
+        ("stage_duration_s", lambda port, v: KheperaSerialEnv(port=port, stage_duration_s=v)),
+    ],
+    ids=["driver-timeout", "env-timeout", "env-stage"],
+)
+def test_an_infinite_or_absurd_duration_is_refused_before_the_line_is_used(
+    robot, argument, make, value
+):
+    """An infinite or absurd timeout or stage crashed later with OverflowError (the OS's timers
+    take no such time), after the motors had been driven."""
+    with pytest.raises(ValueError, match=f"{argument} must be positive and at most"):
+        make(robot.port, value)
+    assert robot.requests == []  # the port was never written to
+
+
+def test_the_longest_timeout_and_stage_are_accepted(robot):
+    env = KheperaSerialEnv(port=robot.port, timeout_s=60.0, stage_duration_s=10.0)
+    assert env.driver.timeout_s == 60.0 and env.clock.stage_s == 10.0
+    env.close()
+
+
+def test_a_reading_outside_the_sensors_range_is_a_protocol_error_and_stops(robot, env):
+    """The IR readings are 10-bit: a reply carrying others (line noise in the digits) must not
+    pass as an observation outside the observation space."""
+    robot.world.proximity = np.array([-5, 99999, 7, 7, 7, 7, 7, 7])
+    with pytest.raises(ProtocolError, match="0..1023") as caught:
+        env.reset(seed=0)
+    assert caught.value.received == b"n,-5,99999,7,7,7,7,7,7\r\n"
+    robot.world.proximity = np.array(PROXIMITY)
+    env.reset(seed=0)
+    env.step(np.array([1.0, 1.0]))
+    robot.world.proximity = np.array([*PROXIMITY[:7], 1024])
+    with pytest.raises(ProtocolError, match="0..1023"):
+        env.step(np.array([1.0, 1.0]))
+    assert robot.wait_for(_stopped, timeout_s=5.0)
+
+
+class FakeClock:
+    """Time that passes only when the stage clock sleeps or the test says so: the held times
+    measured on it are exact, however slow the machine."""
+
+    def __init__(self) -> None:
+        self.now_s = 1000.0
+
+    def now(self) -> float:
+        return self.now_s
+
+    def sleep(self, duration_s: float) -> None:
+        self.now_s += duration_s
+
+
+def test_one_slow_step_does_not_cut_the_next_actions_short(robot, env):
+    """A 2 s pause (a GC, a slow hand-back) made the next ~6 steps read the sensors at once,
+    the action held for 0 ms: the overrun's agent time had poisoned the estimate."""
+    clock, stage_s = FakeClock(), 1.0
+    env.clock = StageClock(stage_s, now=clock.now, sleep=clock.sleep)
+    sent_at = []
+    command = env.driver.command
+
+    def timed_command(letter, *args, **kwargs):
+        sent_at.append((letter, clock.now()))
+        return command(letter, *args, **kwargs)
+
+    env.driver.command = timed_command
+    env.reset(seed=0)
+    for step in range(16):
+        clock.sleep(20 * stage_s if step == 4 else 0.05 * stage_s)  # the agent decides
+        env.step(np.array([0.5, 0.5]))
+    d_at = [at for letter, at in sent_at if letter == "D"][1:]  # reset's stop is no step's
+    n_at = [at for letter, at in sent_at if letter == "N"][1:]
+    held_s = [n - d for d, n in zip(d_at, n_at, strict=True)]
+    # The read starts early by at most the capped agent share plus its own (bounded) time.
+    shortest_s = (1 - MAX_AGENT_SHARE) * stage_s - env.driver.command_budget_s
+    assert len(held_s) == 16 and all(shortest_s <= held <= stage_s for held in held_s), held_s
 
 
 def test_a_bad_action_raises_and_stops_the_motors(robot, env):

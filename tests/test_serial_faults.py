@@ -17,6 +17,7 @@ import pytest
 import serial
 
 import psl_gym  # noqa: F401  (registers the ids)
+from psl_gym.data.episodes import DeferredInterrupts
 from psl_gym.envs.hardware import (
     KheperaDriver,
     ProtocolError,
@@ -27,6 +28,7 @@ from psl_gym.envs.hardware import (
 from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
 from psl_gym.envs.hardware.stub_world import StubWorld
 from psl_gym.envs.hardware.virtual_robot import VirtualRobot
+from psl_gym.errors import Terminated
 
 pytestmark = pytest.mark.timeout(30)
 
@@ -123,6 +125,52 @@ def test_a_reply_to_no_outstanding_request_is_still_a_protocol_error(scripted):
         khepera.set_speeds(1, 1)  # no E was ever sent: e,1,2 is not a late reply
 
 
+@pytest.mark.parametrize(
+    ("read", "reply"),
+    [
+        (KheperaDriver.read_proximity, b"n,-5,99999,7,7,7,7,7,7\r\n"),
+        (KheperaDriver.read_proximity, b"n,1,2,3,4,5,6,7,1024\r\n"),
+        (KheperaDriver.read_ambient, b"o,500,500,500,500,500,500,500,-1\r\n"),
+        (KheperaDriver.read_speeds, b"e,128,0\r\n"),
+        (KheperaDriver.read_position_counters, b"h,0,2147483648\r\n"),
+        (lambda khepera: khepera.read_analog(0), b"i,1024\r\n"),
+    ],
+    ids=["proximity-negative-and-huge", "proximity-1024", "ambient", "speed", "counter", "analog"],
+)
+def test_a_value_outside_the_firmwares_range_is_a_protocol_error(scripted, read, reply):
+    """Readings are 10-bit (0..1023), speeds +-127, counters 32-bit signed
+    (docs/serial-protocol.md): a well-formed reply carrying others is not the firmware's."""
+    letter = reply[:1].upper()
+
+    def respond(line):
+        if line == b"B":
+            return b"b,5.02,5.01\r\n"
+        return reply if line[:1] == letter else b"d\r\n"
+
+    robot = scripted(respond)
+    with KheperaDriver(robot.port, timeout_s=TIMEOUT_S) as khepera:
+        with pytest.raises(ProtocolError) as caught:
+            read(khepera)
+        assert caught.value.received == reply
+    # Not retried (a wrong reply is not a lost one), and the motors stopped at close.
+    assert [request[:1] for request in robot.requests[1:-1]] == [letter]
+    assert robot.requests[-1] == b"D,0,0"
+
+
+def test_the_firmwares_extreme_values_are_accepted(scripted):
+    replies = {
+        b"B": b"b,5.02,5.01\r\n",
+        b"N": b"n,0,1023,0,1023,0,1023,0,1023\r\n",
+        b"E": b"e,-127,127\r\n",
+        b"H": b"h,-2147483648,2147483647\r\n",
+    }
+    robot = scripted(lambda line: replies.get(line, b"d\r\n"))
+    with KheperaDriver(robot.port, timeout_s=TIMEOUT_S) as khepera:
+        assert khepera.read_proximity() == (0, 1023) * 4
+        assert khepera.read_speeds() == (-127, 127)
+        assert khepera.read_position_counters() == (-(2**31), 2**31 - 1)
+
+
 @pytest.fixture
 def robot():
     with VirtualRobot(StubWorld()) as robot:
@@ -154,6 +202,31 @@ def test_sigterm_during_a_step_raises_keyboard_interrupt_and_stops(robot):
     finally:
         timer.cancel()
         env.close()
+    assert robot.last_speed_command == (0, 0)
+
+
+def test_sigterm_under_deferred_interrupts_lets_the_step_finish(robot):
+    """Recording and coaching defer interrupts to keep the running episode: the env's hook,
+    chained to their handler, must not raise mid-step; the interrupt comes after, and the
+    motors are stopped when the env closes."""
+    returned = []
+    with pytest.raises(Terminated), DeferredInterrupts() as interrupts:
+        env = KheperaSerialEnv(port=robot.port, stage_duration_s=STAGE_S, timeout_s=TIMEOUT_S)
+        try:
+            env.reset(seed=0)
+            read_proximity = env.driver.read_proximity
+
+            def read_after_sigterm():
+                signal.raise_signal(signal.SIGTERM)  # its handlers run before this returns
+                return read_proximity()
+
+            env.driver.read_proximity = read_after_sigterm
+            returned.append(env.step(np.array([1.0, 1.0])))
+            assert interrupts.interrupted and interrupts.signum == signal.SIGTERM
+            assert robot.last_speed_command == (20, 20)  # not stopped mid-episode
+        finally:
+            env.close()
+    assert len(returned) == 1  # the step finished: the episode keeps it
     assert robot.last_speed_command == (0, 0)
 
 

@@ -144,6 +144,10 @@ class DeferredInterrupts:
         self.interrupted = True
         self.signum = self.signum or signum
 
+    # Tells a handler that chains to this one (KheperaSerial-v0's SIGTERM hook) not to raise
+    # mid-step: this one raises at the next check.
+    _handle.defers_interrupts = True  # type: ignore[attr-defined]
+
     def __enter__(self) -> DeferredInterrupts:
         if threading.current_thread() is threading.main_thread():
             for number in self.SIGNALS:

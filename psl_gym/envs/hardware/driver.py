@@ -14,8 +14,10 @@ The rules every command follows:
   within ``(1 + retries) * timeout_s`` (:attr:`KheperaDriver.command_budget_s`);
 - a lost reply (nothing at all arrived) is retried ``retries`` times, re-sending the request;
   every command is idempotent except an LED toggle, which is never re-sent;
-- a reply that arrived but is wrong is not retried: a wrong baud rate garbles every reply,
-  and retrying would only hide it. It raises :class:`ProtocolError` with the bytes received;
+- a reply that arrived but is wrong (malformed, or a value outside the firmware's range: a
+  reading outside 0..1023, a speed outside +-127) is not retried: a wrong baud rate garbles
+  every reply, and retrying would only hide it. It raises :class:`ProtocolError` with the
+  bytes received;
 - once a whole command went unanswered the line is taken as dead: later commands get one
   attempt each (no retries) until a reply comes again, so that a dead line does not cost the
   full budget on every step;
@@ -50,6 +52,7 @@ from psl_gym.envs.hardware.protocol import (
     UnsupportedFirmware,
     Versions,
     WheelSpeeds,
+    check_reply_range,
     encode_request,
     parse_reply,
     version_tuple,
@@ -72,6 +75,9 @@ __all__ = [
 
 DEFAULT_BAUDRATE = 9600
 DEFAULT_TIMEOUT_S = 0.25  # an N exchange takes ~50 ms at 9600 baud
+# The longest wait for a reply: a robot silent for a minute is gone (and an infinite or absurd
+# timeout would overflow the operating system's timers at the first read).
+MAX_TIMEOUT_S = 60.0
 DEFAULT_RETRIES = 1
 SUPPORTED_BIOS_MAJOR = 5  # the Khepera II's BIOS 5.x (b,5.02,5.01; docs/serial-protocol.md)
 MAX_REPLY_BYTES = 256  # longer than any reply: a line this long without an end is garbage
@@ -98,8 +104,10 @@ class KheperaDriver:
         line_ending: str = DEFAULT_LINE_ENDING,
         check_version: bool = True,
     ) -> None:
-        if not timeout_s > 0:
-            raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
+        if not 0 < timeout_s <= MAX_TIMEOUT_S:  # NaN fails too
+            raise ValueError(
+                f"timeout_s must be positive and at most {MAX_TIMEOUT_S:g} s, got {timeout_s!r}"
+            )
         if not isinstance(retries, int) or retries < 0:
             raise ValueError(f"retries must be a non-negative integer, got {retries!r}")
         encode_request("B", line_ending=line_ending)  # validates line_ending early
@@ -251,7 +259,7 @@ class KheperaDriver:
             line = self._read_reply(letter)
             if line:
                 self._dead = False
-                return parse_reply(letter, line)
+                return check_reply_range(letter, parse_reply(letter, line), line)
         self._dead = True
         raise RobotTimeout(
             f"no reply to {request!r} from {self.port!r} within {self.timeout_s} s "

@@ -115,6 +115,7 @@ class CommandSpec:
     meaning: str
     arg_ranges: tuple[tuple[int, int], ...]  # inclusive (low, high) per request argument
     reply_values: int  # number of comma-separated values after the reply letter
+    reply_range: tuple[int, int] | None = None  # inclusive range of every reply value, if known
 
 
 _SPEED = (-NATIVE_SPEED_LIMIT, NATIVE_SPEED_LIMIT)
@@ -123,6 +124,7 @@ _TARGET = (-TARGET_LIMIT, TARGET_LIMIT)
 _GAIN = (0, PID_GAIN_LIMIT)
 _PWM = (-PWM_LIMIT, PWM_LIMIT)
 _PROFILE = ((0, NATIVE_SPEED_LIMIT), (0, PROFILE_ACCELERATION_LIMIT))  # max speed, acceleration
+_READING = (0, ANALOG_MAX)  # the 10-bit A/D behind the IR sensors (N, O) and the inputs (I)
 # The formats of the Khepera II manual's Appendix A as public clients use them (K-Team's
 # kMatlab, RoadNarrows' KheCmd, KiKS, Player's khepera driver).
 COMMANDS: dict[str, CommandSpec] = {
@@ -132,15 +134,15 @@ COMMANDS: dict[str, CommandSpec] = {
         CommandSpec("B", "read BIOS and protocol versions", (), 2),
         CommandSpec("C", "move to absolute position counters (pulses)", (_TARGET, _TARGET), 0),
         CommandSpec("D", "set wheel speeds (native units)", (_SPEED, _SPEED), 0),
-        CommandSpec("E", "read wheel speeds (native units)", (), 2),
+        CommandSpec("E", "read wheel speeds (native units)", (), 2, _SPEED),
         CommandSpec("F", "configure the position PID (Kp, Ki, Kd)", (_GAIN,) * 3, 0),
         CommandSpec("G", "set position counters (pulses)", (_COUNTER, _COUNTER), 0),
-        CommandSpec("H", "read position counters (pulses)", (), 2),
-        CommandSpec("I", "read A/D input n (10 bits)", ((0, NUM_ANALOG_INPUTS - 1),), 1),
+        CommandSpec("H", "read position counters (pulses)", (), 2, _COUNTER),
+        CommandSpec("I", "read A/D input n (10 bits)", ((0, NUM_ANALOG_INPUTS - 1),), 1, _READING),
         CommandSpec("J", "position mode's speed profile, per wheel", _PROFILE * 2, 0),
         CommandSpec("K", "read the motion controller's status", (), 6),
-        CommandSpec("N", "read the 8 proximity sensors", (), NUM_IR_SENSORS),
-        CommandSpec("O", "read the 8 ambient-light sensors", (), NUM_IR_SENSORS),
+        CommandSpec("N", "read the 8 proximity sensors", (), NUM_IR_SENSORS, _READING),
+        CommandSpec("O", "read the 8 ambient-light sensors", (), NUM_IR_SENSORS, _READING),
         CommandSpec("L", "LED n off (0) / on (1) / toggle (2)", ((0, NUM_LEDS - 1), (0, 2)), 0),
         CommandSpec("P", "motor PWM, open loop (-255..255)", (_PWM, _PWM), 0),
     )
@@ -214,6 +216,23 @@ def parse_reply(letter: str, raw: bytes) -> Reply:
     if letter == "K":
         return MotionStatus(*numbers)
     return numbers
+
+
+def check_reply_range(letter: str, reply: Reply, raw: bytes) -> Reply:
+    """``reply`` (parsed from ``raw``) if its values are in the firmware's ranges for ``letter``.
+
+    :func:`parse_reply` checks the format only; a well-formed line can still carry values the
+    robot cannot send (line noise in the digits, another firmware): readings (N, O, I) outside
+    0..1023, speeds (E) outside +-127, counters (H) beyond 32 bits. Those raise
+    :class:`ProtocolError` here, rather than pass as an observation outside its space.
+    """
+    value_range = _spec(letter).reply_range
+    if value_range is None or reply is None:
+        return reply
+    low, high = value_range
+    if not all(low <= value <= high for value in reply):
+        raise ProtocolError(f"a value outside {low}..{high} in the reply to {letter}", raw)
+    return reply
 
 
 def _is_int(text: str) -> bool:

@@ -34,6 +34,8 @@ from psl_gym.errors import interrupt_for
 UNKNOWN = "unknown"  # the task's phase and the teacher's hands: the robot cannot know them
 STOP = (0, 0)  # the default action: motors stopped, native units
 LATENCY_SMOOTHING = 0.3  # weight of the newest measurement in the latency estimates
+MAX_AGENT_SHARE = 0.5  # the most of a stage one sample of the agent's time counts for
+MAX_STAGE_DURATION_S = 10.0  # longer, each action drives the robot blind; inf overflows sleep
 
 TaskPredicate = Callable[[np.ndarray, dict], bool]
 
@@ -46,12 +48,22 @@ class StageClock:
     starts early by the measured serial latency of the read plus the measured time the agent
     takes between steps. A stage that starts late (``overrun_s``) keeps the schedule if the
     delay is less than a stage (the next stage is shorter); a longer delay restarts it.
+
+    ``now`` and ``sleep`` are the clock (``time.monotonic`` and ``time.sleep``; tests inject
+    a fake one).
     """
 
-    def __init__(self, stage_s: float) -> None:
+    def __init__(
+        self,
+        stage_s: float,
+        now: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         self.stage_s = stage_s
         self.read_s = 0.0  # estimated duration of the observation's exchange
         self.agent_s = 0.0  # estimated time between a step's return and the next call
+        self._now = now
+        self._sleep = sleep
         self.restart()
 
     def restart(self) -> None:
@@ -61,14 +73,21 @@ class StageClock:
 
     def begin_stage(self) -> float:
         """Wait for the stage's scheduled start; returns how late it starts (s)."""
-        now = time.monotonic()
+        now = self._now()
         if self._next_start is None:
             self._stage_start = now
             return 0.0
         if self._returned_at is not None:
-            self.agent_s = _smooth(self.agent_s, now - self._returned_at)
+            # One sample counts for at most MAX_AGENT_SHARE of the stage. A longer one is a
+            # stage that overran (a GC pause, a slow hand-back), not the agent's pace: it would
+            # push the estimate past the stage, and the next reads would start at once, the
+            # action held for 0 ms. Capped, the read still starts just before the stage ends,
+            # at most that share plus its own time on the line early, and the action is held
+            # for the rest of the stage.
+            agent_s = min(now - self._returned_at, MAX_AGENT_SHARE * self.stage_s)
+            self.agent_s = _smooth(self.agent_s, agent_s)
         if now < self._next_start:
-            time.sleep(self._next_start - now)
+            self._sleep(self._next_start - now)
             now = self._next_start
         overrun_s = now - self._next_start
         self._stage_start = now if overrun_s > self.stage_s else self._next_start
@@ -77,14 +96,14 @@ class StageClock:
     def wait_to_read(self) -> None:
         """Sleep until the observation's read must start."""
         read_at = self._stage_start + self.stage_s - self.read_s - self.agent_s
-        delay_s = read_at - time.monotonic()
+        delay_s = read_at - self._now()
         if delay_s > 0:
-            time.sleep(delay_s)
+            self._sleep(delay_s)
 
     def end_stage(self, read_s: float) -> None:
         self.read_s = _smooth(self.read_s, read_s)
         self._next_start = self._stage_start + self.stage_s
-        self._returned_at = time.monotonic()
+        self._returned_at = self._now()
 
 
 def _smooth(estimate: float, measured: float) -> float:
@@ -97,7 +116,10 @@ class _SigtermAsInterrupt:
     The default action of SIGTERM ends the process at once, with the wheels turning. Installed
     when the first env opens (main thread only: Python allows no other), the previous handler
     restored when the last one closes, unless someone replaced ours meanwhile. A previous
-    Python handler is called first; an ignored SIGTERM stays ignored.
+    Python handler is called first; an ignored SIGTERM stays ignored. A previous handler that
+    defers the interrupt (``defers_interrupts``, as ``DeferredInterrupts``' does) raises it
+    itself after the step, at a safe point, so nothing is raised mid-step: the running episode
+    is kept, and the motors are stopped when the program closes the env.
     """
 
     def __init__(self) -> None:
@@ -128,6 +150,8 @@ class _SigtermAsInterrupt:
     def _handle(self, signum: int, frame: object) -> None:
         if callable(self._previous):
             self._previous(signum, frame)
+            if getattr(self._previous, "defers_interrupts", False):
+                return
         raise interrupt_for(signum)
 
 
@@ -210,7 +234,9 @@ class KheperaSerialEnv(gym.Env):
     before the port is closed. While an env is open in the main thread, SIGTERM (what
     ``kill``, ``timeout`` and supervisors send) is handled as Ctrl-C: it raises
     ``KeyboardInterrupt``, so the motors are stopped before the process ends (a handler the
-    program had installed is called first; it is restored when the last env closes). A
+    program had installed is called first; it is restored when the last env closes). If that
+    handler defers the interrupt to a safe point (``DeferredInterrupts``, as recording and
+    coaching use), the step goes on and the program stops and closes the env after it. A
     failed connection (a wrong reply, another firmware) also tries ``D,0,0`` once.
 
     The env cannot be copied or pickled (``TypeError``): a copy would share the serial port and
@@ -221,9 +247,10 @@ class KheperaSerialEnv(gym.Env):
     - ``port`` (required): a device or pyserial URL, e.g. ``/dev/ttyUSB0``, ``socket://host:4000``.
     - ``baudrate=9600``: the robot's start mode selects 9600 to 115200.
     - ``max_speed=20``: native units for an action of 1.0 (the robot's default profile).
-    - ``timeout_s=0.25``: per reply; a command gives up after ``(1 + retries) * timeout_s``.
+    - ``timeout_s=0.25``: per reply, at most 60 s; a command gives up after
+      ``(1 + retries) * timeout_s``.
     - ``task=None``: ``task(observation, info) -> bool``, True when the task is completed.
-    - ``stage_duration_s=0.1``: the stage; tests use shorter ones to run quickly.
+    - ``stage_duration_s=0.1``: the stage, at most 10 s; tests use shorter ones to run quickly.
     - ``odometry=False``, ``retries=1``, ``line_ending="\\r"``.
     - ``check_version=True``: refuse a BIOS other than the Khepera II's 5.x
       (``UnsupportedFirmware``); ``False`` tries it anyway.
@@ -273,8 +300,11 @@ class KheperaSerialEnv(gym.Env):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        if not stage_duration_s > 0:
-            raise ValueError(f"stage_duration_s must be positive, got {stage_duration_s!r}")
+        if not 0 < stage_duration_s <= MAX_STAGE_DURATION_S:  # NaN and inf fail too
+            raise ValueError(
+                f"stage_duration_s must be positive and at most {MAX_STAGE_DURATION_S:g} s, "
+                f"got {stage_duration_s!r}"
+            )
         if task is not None and not callable(task):
             raise ValueError(f"task must be callable(observation, info) -> bool, got {task!r}")
         self.max_speed = check_max_speed(max_speed)
