@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import importlib.metadata
+import json
 import os
 import secrets
 import shutil
@@ -33,14 +34,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from psl_gym.data.episodes import DeferredInterrupts, EpisodeRecorder
 from psl_gym.data.metadata import DATA_FORMAT, check_dataset_metadata, read_metadata
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
-from psl_gym.fileio import check_writable
+from psl_gym.fileio import check_writable, write_text_atomic
 
 INCOMPLETE = "was interrupted (incomplete dataset); pass --overwrite to replace it"
+# what Minari and h5py raise for data they cannot read (a missing array, a bad chunk, ...)
+READ_ERRORS = (ValueError, OSError, KeyError, AssertionError, TypeError)
 AUTHOR = "psl-gym developers"
 REQUIREMENTS = ["psl-gym"]
 TELEOP_ALGORITHM = "keyboard"
@@ -148,6 +153,7 @@ class DatasetWriter:
             return
         if append and not is_incomplete(self.path):
             self.dataset = load_dataset(self.dataset_id)
+            _write_metadata_atomically(self.dataset.storage)
             check_dataset_env(self.dataset, self.env)
             # The dataset's spec says how its normalized actions map to wheel speeds.
             recorded = dataset_max_speed(self.dataset)
@@ -157,6 +163,7 @@ class DatasetWriter:
                     f"dataset {self.dataset_id!r} was recorded at max_speed={recorded}, not "
                     f"{speed}: its actions would stand for other wheel speeds"
                 )
+            _drop_unsaved_episodes(self.dataset.storage)
         elif overwrite:
             self.replacing = True
         elif is_incomplete(self.path):
@@ -213,7 +220,9 @@ class DatasetWriter:
             return MinariDataset(storage)
         os.rename(self._staging, self.path)  # the lock is held and the place was free
         self._staging = None
-        return load_dataset(self.dataset_id)
+        dataset = load_dataset(self.dataset_id)
+        _write_metadata_atomically(dataset.storage)  # published: later episodes go in place
+        return dataset
 
     def close(self, commit: bool = True) -> None:
         """Finish: ``commit`` swaps an overwrite in; without it an overwrite is discarded and
@@ -300,6 +309,47 @@ def _recover_leftovers(path: Path) -> None:
             os.rename(leftover, path)
         elif leftover.name.startswith((f".{path.name}.old-", f".{path.name}.partial-")):
             shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _write_metadata_atomically(storage: Any) -> None:
+    """Make ``storage`` replace its ``metadata.json`` atomically when it adds an episode.
+
+    Minari's ``update_metadata`` rewrites the file in place (``open("w")`` + ``json.dump``); a
+    crash in the middle would leave a published dataset whose episodes are whole but whose
+    metadata is torn, so no reader could open it.
+    """
+    storage.update_metadata = lambda metadata: _update_metadata(storage, metadata)
+
+
+def _update_metadata(storage: Any, metadata: dict[str, Any]) -> None:
+    """Minari's ``update_metadata`` (the saved metadata updated with ``metadata``; here only the
+    counts and size of ``update_episodes``), written to a temporary file, synced and renamed
+    over ``metadata.json`` (:func:`psl_gym.fileio.atomic_output`)."""
+    path = Path(storage.data_path) / "metadata.json"
+    saved = read_metadata(path)
+    saved.update(metadata)
+    write_text_atomic(path, json.dumps(saved, default=_json_default))
+
+
+def _drop_unsaved_episodes(storage: Any) -> None:
+    """Delete the HDF5 episodes past the metadata's ``total_episodes``: an add that died before
+    its metadata was written leaves one (perhaps half-written), and Minari would number the next
+    episode after it and take it into the dataset without counting its steps."""
+    import h5py
+
+    total = storage.total_episodes
+    with h5py.File(Path(storage.data_path) / "main_data.hdf5", "a") as file:
+        for name in list(file):
+            number = name.removeprefix("episode_")
+            if name.startswith("episode_") and number.isdigit() and int(number) >= total:
+                del file[name]
+
+
+def _json_default(value: Any) -> Any:
+    """Sets (Minari's authors and e-mails) as lists, as Minari writes them."""
+    if isinstance(value, set):
+        return sorted(value)
+    raise TypeError(f"Object of type {type(value)} is not JSON serializable")
 
 
 def _ensure_namespace(dataset_id: str) -> None:
@@ -403,7 +453,7 @@ def load_demonstrations(dataset_ids: Sequence[str]) -> Demonstrations:
     for dataset_id in dataset_ids:
         dataset = load_dataset(dataset_id)
         check_dataset_spaces(dataset, observation_space(), action_space(), "the Khepera II")
-        new = list(dataset.iterate_episodes())
+        new = read_episodes(dataset_id, dataset)
         if not new:
             raise InputError(f"dataset {dataset_id!r} has no episodes")
         episodes += new
@@ -415,3 +465,50 @@ def load_demonstrations(dataset_ids: Sequence[str]) -> Demonstrations:
     return Demonstrations(
         episodes, max_speeds, env_ids, observation_space(), action_space(), episode_env_ids
     )
+
+
+def read_episodes(dataset_id: str, dataset: Any) -> list[Any]:
+    """Every episode of ``dataset``, each checked as it is read (the metadata checks look at the
+    file's layout only): a damaged episode (an array missing from the HDF5 data, observations
+    not one more than actions, rows not of the dataset's spaces) is an :class:`InputError`
+    naming the dataset and the episode, not a traceback in a learner."""
+    indices = [int(index) for index in dataset.episode_indices]
+    episodes: list[Any] = []
+    problem: Any = None
+    try:
+        for episode in dataset.iterate_episodes(indices):
+            problem = _episode_problem(episode, dataset)
+            if problem is not None:
+                break
+            episodes.append(episode)
+    except READ_ERRORS as exc:
+        problem = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+    if problem is not None:
+        raise InputError(
+            f"dataset {dataset_id!r} has a damaged episode {indices[len(episodes)]} "
+            f"({Path(dataset.storage.data_path) / 'main_data.hdf5'}): {problem}"
+        )
+    return episodes
+
+
+def _episode_problem(episode: Any, dataset: Any) -> str | None:
+    """What is wrong with the arrays of one episode (their shapes: no pass over the data)."""
+    for kind, rows, space in (
+        ("observations", episode.observations, dataset.observation_space),
+        ("actions", episode.actions, dataset.action_space),
+    ):
+        shape = getattr(space, "shape", None)
+        if not isinstance(rows, np.ndarray) or rows.dtype.kind not in "biuf":
+            return f"its {kind} are no array of numbers"
+        if shape is not None and (rows.ndim != len(shape) + 1 or rows.shape[1:] != shape):
+            return f"its {kind} have shape {rows.shape}, not (steps, {', '.join(map(str, shape))})"
+    steps = len(episode.actions)
+    if len(episode.observations) != steps + 1:
+        return (
+            f"it has {len(episode.observations)} observations and {steps} actions; an episode "
+            "has one more observation than actions"
+        )
+    for kind in ("rewards", "terminations", "truncations"):
+        if np.shape(getattr(episode, kind))[:1] != (steps,):
+            return f"it has {steps} actions but {kind} of shape {np.shape(getattr(episode, kind))}"
+    return None

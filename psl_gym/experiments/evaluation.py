@@ -312,14 +312,22 @@ def plot_demonstration_and_repetition(
     making an env from a file's id would import whatever module it names. A dataset recorded on
     another env is refused before anything is made.
     """
-    from psl_gym.data.datasets import check_dataset_env, check_dataset_env_id, load_dataset
+    from psl_gym.data.datasets import (
+        READ_ERRORS,
+        check_dataset_env,
+        check_dataset_env_id,
+        load_dataset,
+    )
     from psl_gym.data.episodes import run_episode
 
     dataset = load_dataset(dataset_id)
     check_dataset_env_id(dataset, env_id)
     if not 0 <= episode < dataset.total_episodes:
         raise InputError(f"dataset {dataset_id!r} has no episode {episode}")
-    demo = dataset[episode]
+    try:
+        demo = dataset[episode]
+    except READ_ERRORS as exc:  # a damaged episode: a clear error, as for training
+        raise InputError(f"dataset {dataset_id!r} has a damaged episode {episode}: {exc}") from None
     if "pose" not in (demo.infos or {}):
         raise InputError(f"dataset {dataset_id!r} has no recorded poses to plot")
     env, policy = make_env_and_policy(env_id, policy, env_kwargs or {}, any_env=any_env)
