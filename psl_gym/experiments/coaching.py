@@ -28,7 +28,8 @@ The teachers:
 
 Every coaching episode is recorded like any other (a Minari dataset via ``DatasetWriter``):
 ``infos["driver"][k + 1]`` says who drove step ``k`` ("agent" or "teacher"; ``[0]`` is
-"agent", who starts), so the teacher's stages can be replayed and learned again.
+"agent", who starts; read back from the dataset as bytes, ``b"agent"``, as h5py gives every
+string), so the teacher's stages can be replayed and learned again.
 """
 
 from __future__ import annotations
