@@ -278,7 +278,10 @@ def test_the_baselines_command_writes_the_table(wall_dataset, tmp_path, capsys):
     capsys.readouterr()
     assert main([*argv[:3], "--dataset", "Other-v0=x-v0", "--out", str(out)]) == 2
     assert "--dataset for ['Other-v0']" in capsys.readouterr().err
-    assert main([*argv, "--episodes", "0", "--out", str(out)]) == 2
+    assert main([*argv, "--bc-steps", "0", "--out", str(out)]) == 2
+    with pytest.raises(SystemExit):  # argparse refuses the count
+        main([*argv, "--episodes", "0", "--out", str(out)])
+    capsys.readouterr()
     assert main(["baselines", "--tasks", FAKE_ID, "--out", str(out)]) == 2
     assert "no teacher demonstrations" in capsys.readouterr().err
 

@@ -228,3 +228,18 @@ def test_evaluate_refuses_a_plot_path_before_any_episode_and_keeps_the_report(
     monkeypatch.setattr(evaluate, "plot_demonstration_and_repetition", plot_fails)
     status, out, err = run_cli(capsys, *argv, "--plot", str(tmp_path / "p.png"))
     assert status == 2 and "the plot failed" in err and "success rate" in out
+
+
+@pytest.mark.parametrize("command", ["evaluate", "record", "coach", "teleop"])
+@pytest.mark.parametrize("count", ["0", "-3", "x", "1000001", "9" * 40])
+def test_an_episode_count_outside_1_to_a_million_is_refused_by_argparse(
+    tmp_path, capsys, command, count
+):
+    argv = [command, FAKE_ID, "--episodes", count, "--agent", str(tmp_path / "a.json")]
+    argv += ["--dataset", "x-v0", "--out", str(tmp_path / "o.json")]
+    if command == "teleop":
+        argv = [command, FAKE_ID, "--episodes", count, "--dataset", "x-v0"]
+    with pytest.raises(SystemExit) as refused:
+        main(argv)
+    err = capsys.readouterr().err
+    assert refused.value.code == 2 and "--episodes: must be a whole number from 1 to" in err

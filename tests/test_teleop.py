@@ -87,9 +87,11 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
     assert load_dataset("cli-v0").total_episodes == 1
     status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1"])
     assert status == 2 and "already exists" in capsys.readouterr().err
-    for option, value in (("--episodes", "0"), ("--fps", "-1")):
-        assert main(["teleop", FAKE_ID, "--dataset", "new-v0", option, value]) == 2
-        assert f"{option} must be" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:  # argparse refuses the count
+        main(["teleop", FAKE_ID, "--dataset", "new-v0", "--episodes", "0"])
+    assert refused.value.code == 2 and "--episodes: must be" in capsys.readouterr().err
+    assert main(["teleop", FAKE_ID, "--dataset", "new-v0", "--fps", "-1"]) == 2
+    assert "--fps must be" in capsys.readouterr().err
     assert not dataset_exists("new-v0")
 
 

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 from psl_gym.agents.baseline import require_sb3
-from psl_gym.cli.common import user_errors
+from psl_gym.cli.common import episodes_argument, user_errors
 from psl_gym.errors import InputError
 from psl_gym.experiments.baselines import FULL, QUICK, Budget, baseline_table, teacher_datasets
 from psl_gym.experiments.protocol import MAX_RUN_SEED, TASKS
@@ -41,7 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="reproduce's small budget")
     parser.add_argument("--bc-steps", type=int, metavar="N", help="BC gradient steps")
     parser.add_argument("--ppo-timesteps", type=int, metavar="N", help="PPO env steps per task")
-    parser.add_argument("--episodes", type=int, metavar="N", help="evaluation episodes")
+    parser.add_argument(
+        "--episodes", type=episodes_argument, metavar="N", help="evaluation episodes"
+    )
     parser.add_argument(
         "--seed",
         type=int,

@@ -25,7 +25,13 @@ import argparse
 import json
 import sys
 
-from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
+from psl_gym.cli.common import (
+    CommandError,
+    add_env_kwargs_argument,
+    episodes_argument,
+    seed_argument,
+    user_errors,
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,7 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--agent", required=True, metavar="IN", help="the PSL agent file")
     parser.add_argument("--out", required=True, metavar="OUT", help="the coached agent's file")
-    parser.add_argument("--episodes", type=int, default=1, help="episodes to coach (default 1)")
+    parser.add_argument(
+        "--episodes", type=episodes_argument, default=1, help="episodes to coach (default 1)"
+    )
     parser.add_argument(
         "--teacher", choices=("teacher", "keyboard"), default="teacher", help="who takes over"
     )

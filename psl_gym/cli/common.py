@@ -17,6 +17,7 @@ class CommandError(Exception):
 
 
 MAX_SEED = 2**32 - 1  # numpy's legacy seeding (SB3 uses it) takes no more
+MAX_EPISODES = 1_000_000  # more than a day of 0.1 s stages per episode, at the least
 MAX_ENV_KWARG_NESTING = 32  # lists/objects in lists/objects; Python's JSON parser recurses
 
 
@@ -30,6 +31,20 @@ def seed_argument(text: str) -> int:
     if not 0 <= seed <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"a seed is a whole number from 0 to {MAX_SEED}: {text!r}")
     return seed
+
+
+def episodes_argument(text: str) -> int:
+    """argparse type of ``--episodes``: a whole number 1..MAX_EPISODES (a count beyond any run
+    would overflow the progress bar's length with a traceback, after the agent was loaded)."""
+    try:
+        episodes = int(text)
+    except ValueError:
+        episodes = 0
+    if not 1 <= episodes <= MAX_EPISODES:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number from 1 to {MAX_EPISODES}, got {text!r}"
+        )
+    return episodes
 
 
 def json_nesting(text: str) -> int:

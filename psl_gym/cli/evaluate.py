@@ -26,7 +26,13 @@ import argparse
 import json
 from typing import Any
 
-from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
+from psl_gym.cli.common import (
+    CommandError,
+    add_env_kwargs_argument,
+    episodes_argument,
+    seed_argument,
+    user_errors,
+)
 from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.experiments.evaluation import (
     STUCK_AFTER_S,
@@ -74,7 +80,9 @@ def default_seed(env_id: str) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--agent", required=True, metavar="FILE|teacher", help="who drives")
-    parser.add_argument("--episodes", type=int, default=20, help="episodes to play (default 20)")
+    parser.add_argument(
+        "--episodes", type=episodes_argument, default=20, help="episodes to play (default 20)"
+    )
     parser.add_argument(
         "--seed",
         type=seed_argument,

@@ -13,13 +13,20 @@ import argparse
 import sys
 
 from psl_gym.agents.loading import TEACHER
-from psl_gym.cli.common import add_env_kwargs_argument, seed_argument, user_errors
+from psl_gym.cli.common import (
+    add_env_kwargs_argument,
+    episodes_argument,
+    seed_argument,
+    user_errors,
+)
 from psl_gym.experiments.recording import RecordingInterrupted, record_dataset
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
-    parser.add_argument("--episodes", type=int, required=True, help="episodes to record")
+    parser.add_argument(
+        "--episodes", type=episodes_argument, required=True, help="episodes to record"
+    )
     parser.add_argument("--seed", type=seed_argument, default=0, help="seed of the first episode")
     parser.add_argument(
         "--dataset", required=True, metavar="ID", help="Minari id, e.g. psl-gym/load/teacher-v0"

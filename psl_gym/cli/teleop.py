@@ -8,7 +8,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
+from psl_gym.cli.common import (
+    CommandError,
+    add_env_kwargs_argument,
+    episodes_argument,
+    seed_argument,
+    user_errors,
+)
 from psl_gym.data.teleop import HEADLESS_VIDEO_DRIVERS, TeleopSession, no_display_reason
 from psl_gym.envs.khepera import STAGE_DURATION_S
 
@@ -18,7 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("env_id", metavar="ENV_ID", help="e.g. KheperaLoad-v0")
     parser.add_argument("--dataset", required=True, metavar="ID", help="Minari id, e.g. me-v0")
     parser.add_argument("--seed", type=seed_argument, default=0, help="seed of the first episode")
-    parser.add_argument("--episodes", type=int, default=None, help="stop after N kept episodes")
+    parser.add_argument(
+        "--episodes", type=episodes_argument, default=None, help="stop after N kept episodes"
+    )
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     group.add_argument("--append", action="store_true", help="add to an existing dataset")
@@ -50,8 +58,6 @@ def run(args: argparse.Namespace) -> int:
     from psl_gym.data.datasets import TELEOP_ALGORITHM, DatasetWriter
     from psl_gym.envs.registration import make_env
 
-    if args.episodes is not None and args.episodes < 1:
-        raise CommandError(f"--episodes must be at least 1, got {args.episodes}")
     if not args.fps >= 0:  # also refuses NaN
         raise CommandError(f"--fps must be >= 0 (0: no wait), got {args.fps}")
     try:
