@@ -130,7 +130,8 @@ def test_the_fig3_csv_holds_the_three_cases(quick_run):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--rollouts", "0"], "--rollouts must be at least 1"),
+        (["--rollouts", "0"], "--rollouts must be from 1 to 1000"),
+        (["--rollouts", "1001"], "--rollouts must be from 1 to 1000"),
         (["--target-accuracy", "1.5"], "--target-accuracy must be in (0, 1]"),
         (["--max-passes", "0"], "--max-passes must be at least 1"),
         (["--hysteresis", "1.5"], "--hysteresis must be in [0, 1)"),
@@ -141,4 +142,4 @@ def test_the_fig3_csv_holds_the_three_cases(quick_run):
 def test_bad_options_are_clear_errors(tmp_path, capsys, argv, message):
     assert main(["reproduce", "--quick", "--out", str(tmp_path), *argv]) == 2
     assert message in capsys.readouterr().err
-    assert not (tmp_path / "report.md").exists()
+    assert not any(tmp_path.iterdir())  # refused before the first step

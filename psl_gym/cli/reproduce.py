@@ -14,7 +14,7 @@ import argparse
 
 from psl_gym.agents.psl_agent import CRITERIA, FALLBACKS
 from psl_gym.cli.common import CommandError, user_errors
-from psl_gym.experiments.protocol import MAX_RUN_SEED, PAPER_SCALE, QUICK_SCALE
+from psl_gym.experiments.protocol import MAX_PER_SET, MAX_RUN_SEED, PAPER_SCALE, QUICK_SCALE
 from psl_gym.experiments.reproduce import reproduce
 from psl_gym.experiments.reproduce_sections import TrainingOptions
 
@@ -74,8 +74,8 @@ def run(args: argparse.Namespace) -> int:
 
     scale = QUICK_SCALE if args.quick else PAPER_SCALE
     if args.rollouts is not None:
-        if args.rollouts < 1:
-            raise CommandError(f"--rollouts must be at least 1, got {args.rollouts}")
+        if not 1 <= args.rollouts <= MAX_PER_SET:  # before step 1, not at the benchmark's step
+            raise CommandError(f"--rollouts must be from 1 to {MAX_PER_SET}, got {args.rollouts}")
         scale = replace(
             scale,
             rollouts=args.rollouts,
