@@ -8,9 +8,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from helpers import FAKE_ID
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from psl_gym.agents.familiarity import decayed, forward_score
-from psl_gym.agents.psl_agent import STOP, EnvMemory, PSLAgent
+from psl_gym.agents.psl_agent import EPISODE_START, STOP, EnvMemory, PSLAgent
 from psl_gym.agents.teachers import make_teacher
 from psl_gym.cli import main
 from psl_gym.data.datasets import load_dataset
@@ -427,3 +429,27 @@ def test_with_foresight_the_coach_steps_in_before_the_crash_and_without_it_after
 def test_a_bad_foresight_is_a_clear_error(foresight_s):
     with pytest.raises(ValueError, match="foresight"):
         ScriptedCoach(make_env("KheperaCorridor-v0"), foresight_s=foresight_s)
+
+
+OBSERVATION_EVENTS = st.sampled_from([(level,) * 8 for level in range(3)])
+ACTION_EVENTS = st.sampled_from([(speed, speed) for speed in range(1, 4)])
+STAGES = st.lists(st.tuples(OBSERVATION_EVENTS, ACTION_EVENTS), min_size=2, max_size=6)
+
+
+@settings(max_examples=300)
+@given(demonstrations=st.lists(STAGES, min_size=1, max_size=3), context=STAGES,
+       last=OBSERVATION_EVENTS, taught=st.lists(ACTION_EVENTS | OBSERVATION_EVENTS, min_size=1,
+                                                max_size=4))  # fmt: skip
+def test_learn_stages_learns_what_learning_over_the_whole_context_learns(
+    demonstrations, context, last, taught
+):
+    """learn_stages reads only the context the library can use: its longest body and one
+    more event, for the new hypothesis one event longer than the longest match."""
+    library = PSL()
+    for stages in demonstrations:
+        library.learn([EPISODE_START, *(event for stage in stages for event in stage)])
+    whole = [EPISODE_START, *(event for stage in context for event in stage), last]
+    agent = PSLAgent(PSL.from_dict(library.to_dict()))
+    agent.learn_stages(whole[1:], taught)
+    library.learn([*whole, *taught], start=len(whole), specific=True)
+    assert sorted(map(str, agent.library.hypotheses())) == sorted(map(str, library.hypotheses()))

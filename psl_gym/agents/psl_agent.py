@@ -222,9 +222,10 @@ class PSLAgent:
     def learn_stages(self, context: Sequence[Event], events: Sequence[Event]) -> LearnTrace:
         """Learn demonstrated ``events`` on line, in the context of the history before them.
 
-        One ``library.learn`` over the last ``context`` events the library can read (its longest
-        body) and ``events``: learning a stretch of ``n`` events costs what learning ``n``
-        plus that many events costs, however large the library or long the episode. A wrong
+        One ``library.learn`` over the last ``context`` events the library can use (its longest
+        body, and one more: a new hypothesis is one event longer than the longest match) and
+        ``events``: learning a stretch of ``n`` events costs what learning ``n`` plus that many
+        events costs, however large the library or long the episode. A wrong
         prediction grows a hypothesis longer than the one that was wrong (``specific``), so a
         correction holds where its history recurs and does not override, elsewhere, what the
         demonstrations taught after the same recent events.
@@ -234,7 +235,7 @@ class PSLAgent:
         ``docs/psl.md``); ``training["corrections"]`` tallies the outcomes. Untested: an agent
         without demonstrations (a file before version 4) and a ``"matching"`` library.
         """
-        history = _started(context)[-self._history_cap :]
+        history = _started(context)[-(self._history_cap + 1) :]
         sequence = [*history, *events]
         taught = sequence[max(len(history) - 1, 0) :]  # the taught events, and the one before
         for before, after in pairwise(taught):
