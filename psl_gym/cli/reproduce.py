@@ -91,11 +91,13 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--target-accuracy must be in (0, 1], got {args.target_accuracy}")
     if args.max_passes < 1:
         raise CommandError(f"--max-passes must be at least 1, got {args.max_passes}")
-    if not 0 <= args.hysteresis < 1:
-        raise CommandError(f"--hysteresis must be in [0, 1), got {args.hysteresis}")
     options = TrainingOptions(
         args.criterion, args.target_accuracy, args.max_passes, args.fallback, args.hysteresis
     )
+    try:
+        options.encoder()  # the encoder's own rule: the medium band must stay below the close
+    except ValueError as exc:
+        raise CommandError(f"--hysteresis: {exc}") from None
     with user_errors():
         result = reproduce(
             args.out,
