@@ -43,7 +43,9 @@ def main() -> None:
         layouts=args.layouts,
         options={args.agent: options},
     )
-    results, _ = benchmark.run_jobs(jobs, workers=args.workers)
+    results, interrupt = benchmark.run_jobs(jobs, workers=args.workers)
+    if interrupt is not None:  # no figures from part of the jobs
+        raise interrupt
     for row in benchmark.summarize(results):
         print(
             json.dumps(

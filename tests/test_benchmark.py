@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import socket
 
 import pytest
@@ -232,3 +233,36 @@ def test_an_agent_file_is_evaluated_as_it_is_on_set_0s_layouts(tmp_path):
         protocol.layout_seeds(protocol.UNLOAD, 0, 2)
     )
     assert len([job for job in jobs if job.agent == "teacher"]) == 3
+
+
+def job_that_kills_its_worker(job):
+    """A worker's job that dies as an out-of-memory kill would end it."""
+    if job == "die":
+        os._exit(9)
+    return job
+
+
+def test_a_worker_that_dies_stops_the_run_and_keeps_the_finished_jobs():
+    jobs = ["ok", "ok", "die"]  # the cost puts the two quick ones first
+    results, stopped = bench.run_jobs(
+        jobs, workers=2, run=job_that_kills_its_worker, cost=lambda job: job == "ok"
+    )
+    assert isinstance(stopped, bench.WorkerDied) and set(results) <= {"ok"}
+
+
+def test_an_agent_file_for_another_task_and_a_file_as_out_are_refused_before_any_job(
+    tmp_path, capsys, monkeypatch
+):
+    from psl_gym.agents import PSLAgent
+    from psl_gym.learners import PSL
+
+    agent = tmp_path / "load.json"
+    PSLAgent(PSL(), env_ids=[protocol.LOAD]).save(agent)
+    monkeypatch.setattr(bench, "run_job", lambda job: pytest.fail("a job ran"))
+    argv = ["benchmark", protocol.LOAD, protocol.UNLOAD, "--agent", str(agent), "--workers", "1"]
+    assert main(argv) == 2
+    assert f"trained on ['{protocol.LOAD}'], not on {protocol.UNLOAD}" in capsys.readouterr().err
+    taken = tmp_path / "taken"
+    taken.write_text("")
+    argv = ["benchmark", protocol.LOAD, "--agent", "teacher", "--out", str(taken)]
+    assert main(argv) == 2 and "not a folder" in capsys.readouterr().err

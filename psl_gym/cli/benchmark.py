@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from psl_gym.cli.common import CommandError, user_errors
@@ -94,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    if args.out and os.path.lexists(args.out) and not os.path.isdir(args.out):
+        raise CommandError(f"--out {args.out}: not a folder (checked before the run)")
     with user_errors():
         summary, results = benchmark(
             args.env_ids,
@@ -107,15 +110,17 @@ def run(args: argparse.Namespace) -> int:
             ray_address=args.ray or None,
             progress=not (args.no_progress or args.json),
         )
-        if args.out:
+    # the results first: writing the files can still fail, and must not take them along
+    print(json.dumps(summary) if args.json else format_table(summary), flush=True)
+    if args.out:
+        with user_errors():
             write_outputs(args.out, summary, results)
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(format_table(summary))
-        if args.out:
+        if not args.json:
             print(f"wrote {args.out}/results.json, rollouts.csv, benchmark.png")
     if summary["partial"]:
+        if summary["worker_died"]:
+            print("psl-gym benchmark: a worker process died; partial results kept", file=sys.stderr)
+            return 1
         how = "terminated (SIGTERM)" if summary["terminated"] else "interrupted"
         print(f"psl-gym benchmark: {how}; partial results kept", file=sys.stderr)
         return 143 if summary["terminated"] else 130

@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from psl_gym.agents.loading import TEACHER, make_env_and_policy, make_policy
+from psl_gym.agents.loading import TEACHER, check_agent_env, make_env_and_policy, make_policy
 from psl_gym.agents.psl_agent import FALLBACKS
 from psl_gym.data.datasets import Demonstrations
 from psl_gym.data.episodes import EpisodeRecorder, run_episode
@@ -266,6 +266,8 @@ def plan(
     for agent in agents:
         check_agent(agent)
         is_file = agent != TEACHER and agent not in TRAINED_AGENTS
+        if is_file:
+            _check_agent_file(agent, env_ids)
         for env_id in env_ids:
             for set_index in range(1 if is_file else sets):  # a file: as it is, set 0's layouts
                 demo_seeds: tuple[tuple[str, tuple[int, ...]], ...] = ()
@@ -287,6 +289,20 @@ def plan(
                     )
                 )
     return jobs
+
+
+def _check_agent_file(path: str, env_ids: Sequence[str]) -> None:
+    """Load an agent file and check its tasks before any job runs: found by its own job, a
+    mismatch would stop the run after the other jobs had played."""
+    policy = make_policy(path, env=None)
+    for env_id in env_ids:
+        try:
+            check_agent_env(policy, env_id)
+        except InputError:
+            raise InputError(
+                f"{path} was trained on {list(policy.env_ids)}, not on {env_id}: the benchmark "
+                "plays an agent file on its own tasks only"
+            ) from None
 
 
 def _options_of(agent: str, options: dict[str, dict[str, Any]] | None) -> dict[str, Any]:
@@ -341,6 +357,11 @@ def summarize(results: Sequence[JobResult]) -> list[dict[str, Any]]:
 # ------------------------------------------------------------------ executors
 
 
+class WorkerDied(ChildProcessError):
+    """A worker process died mid-job (killed, or out of memory): the run stops there, and the
+    jobs finished before are kept, as for Ctrl-C (an ``OSError``: the CLI reports it plainly)."""
+
+
 def run_jobs(
     jobs: Sequence[Job],
     *,
@@ -350,9 +371,9 @@ def run_jobs(
     on_result: Callable[[Any], None] | None = None,
     run: Callable[[Any], Any] | None = None,
     cost: Callable[[Any], int] | None = None,
-) -> tuple[list[Any], KeyboardInterrupt | None]:
-    """Run ``jobs`` and return their results in job order, and the interruption that stopped
-    the run early (``None``: every job finished).
+) -> tuple[list[Any], KeyboardInterrupt | WorkerDied | None]:
+    """Run ``jobs`` and return their results in job order, and what stopped the run early
+    (Ctrl-C or SIGTERM, or :class:`WorkerDied`; ``None``: every job finished).
 
     ``workers``: processes (default: every core; 1 runs in this process). ``use_ray``: Ray
     tasks instead, on the cluster at ``ray_address`` (None: a local Ray instance). Ctrl-C stops
@@ -379,7 +400,7 @@ def run_jobs(
                 finished(index, run(job))
         else:
             _run_in_processes(jobs, workers or os.cpu_count() or 1, finished, run, cost)
-    except KeyboardInterrupt as stopped:  # Ctrl-C, or SIGTERM as errors.Terminated
+    except (KeyboardInterrupt, WorkerDied) as stopped:  # Ctrl-C, SIGTERM (Terminated), a kill
         interrupt = stopped
     return [done[i] for i in sorted(done)], interrupt
 
@@ -415,7 +436,14 @@ def _run_in_processes(
         order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]))
         futures = {pool.submit(run, jobs[index]): index for index in order}
         for future in concurrent.futures.as_completed(futures):
-            finished(futures[future], future.result())
+            try:
+                result = future.result()
+            except concurrent.futures.process.BrokenProcessPool as exc:
+                raise WorkerDied(
+                    "a worker process died (killed, or out of memory?); the jobs finished "
+                    "before are kept"
+                ) from exc
+            finished(futures[future], result)
     except BaseException:
         # taken before shutdown, which sets the pool's _processes to None
         processes = getattr(pool, "_processes", None) or {}
@@ -468,6 +496,7 @@ def benchmark(
         results, len(jobs), layouts=layouts, seed=seed, sets=sets, rollouts=rollouts
     )
     summary["terminated"] = isinstance(interrupt, Terminated)
+    summary["worker_died"] = isinstance(interrupt, WorkerDied)
     return summary, results
 
 
