@@ -26,6 +26,10 @@ CONFIDENCE_UPDATES = ("authors", "matching")
 
 TARGET_ACCURACY = 0.98  # the paper trained "until it could predict about 98%" of the data
 MAX_PASSES = 50  # a pass limit, for data that never reaches the target
+# matching files: the body occurrences loading may record (8 bytes each, about 130 MB). Training
+# 50 passes over a Task 4-size stream (26 500 events) records about 8 million; a file can ask
+# for any number (one sequence replayed again and again), so beyond this it is refused.
+MAX_REPLAYED_PLACES = 2**24
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,8 +79,9 @@ class PSL(SequenceLearner):
     a hypothesis ``X⇒I`` counts every occurrence of its body ``X`` in the training stream (every
     sequence learned so far, each its own history), also those before it was created. For that
     the learner keeps the sequences it learned and, per node, where its body occurred (memory
-    grows with the events learned, passes included); a library loaded from a file counts only
-    the occurrences since it was loaded. ``max_length`` bounds the body length
+    grows with the events learned, passes included); its file keeps them, with where each
+    ``learn`` began, so a loaded library goes on counting exactly (loading replays them, up to
+    ``MAX_REPLAYED_PLACES`` occurrences). ``max_length`` bounds the body length
     (default: unbounded, the paper's "parameter-free"). Selection, in learning and prediction:
     the longest match, then the most confident, then the most recently updated.
 
@@ -111,6 +116,7 @@ class PSL(SequenceLearner):
         self._length_sum = 0
         self._longest = 0
         self._streams: list[list] = []  # matching: the sequences learned, in order
+        self._starts: list[int] = []  # matching: each one's first event learned (``start``)
         self._places_after: dict[Hashable, array] = {}  # matching: places of each 1-event body
 
     def __len__(self) -> int:
@@ -288,6 +294,7 @@ class PSL(SequenceLearner):
         heads, hits, misses, stamps = self._heads, self._hits, self._misses, self._stamps
         sequence = len(self._streams)
         self._streams.append(events)
+        self._starts.append(min(start, max(len(events), 1)))  # any later start learns nothing
         if len(events) > 1 and sequence >= 2**31:
             raise ValueError("a matching library learns at most 2**31 sequences")
         for t in range(start, len(events)):
@@ -457,8 +464,9 @@ class PSL(SequenceLearner):
         ``nodes``: rows ``[parent, event]`` (node numbers from 1; 0 is the root; a parent comes
         before its children; ``event`` indexes ``events``: the event before the parent's body).
         ``hypotheses``: rows ``[node, head, hits, misses, updated]``. ``matching`` only:
-        ``sequences`` (each distinct sequence learned, as event indices) and ``stream`` (which
-        one each ``learn`` call read, in order), so a loaded library goes on counting exactly.
+        ``sequences`` (each distinct sequence learned, as event indices), ``stream`` (which
+        one each ``learn`` call read, in order) and ``starts`` (each call's ``start``; a file
+        without them means 1), so a loaded library goes on counting exactly.
         """
         table = codec.EventTable()
         nodes: list[list[int]] = []
@@ -487,6 +495,7 @@ class PSL(SequenceLearner):
             stream = [distinct.setdefault(tuple(events), len(distinct)) for events in self._streams]
             payload["sequences"] = [[table(event) for event in events] for events in distinct]
             payload["stream"] = stream
+            payload["starts"] = list(self._starts)
         return payload
 
     @classmethod
@@ -508,6 +517,8 @@ class PSL(SequenceLearner):
                 raise ValueError(f"node {number + 1} repeats a child of node {parent}")
             nodes.append(parent_node.child(key))
             depths.append(depths[parent] + 1)
+        # (node, head) pairs seen: a repeated head is refused in constant time
+        heads: set[tuple[int, Hashable]] = set()
         for number, (node, head, hits, misses, stamp) in enumerate(
             codec.require_int_rows(payload.get("hypotheses"), 5, "hypotheses")
         ):
@@ -520,8 +531,9 @@ class PSL(SequenceLearner):
                 raise ValueError(f"{where} is longer than max_length={learner.max_length}")
             if hits < 0 or misses < 0 or hits + misses < 1:
                 raise ValueError(f"{where} has impossible counts hits={hits}, misses={misses}")
-            if any(learner._heads[h] == head_event for h in target.hyps):
+            if (node, head_event) in heads:
                 raise ValueError(f"{where} repeats the head of another hypothesis of its body")
+            heads.add((node, head_event))
             learner._add(target, head_event, depths[node])
             learner._hits[-1], learner._misses[-1], learner._stamps[-1] = hits, misses, stamp
         clock = codec.require_clock(payload)
@@ -531,7 +543,10 @@ class PSL(SequenceLearner):
         return learner
 
     def _restore_places(self, payload: dict[str, Any], events: list) -> None:
-        """The matching counts' memory from a payload's ``sequences`` and ``stream``."""
+        """The matching counts' memory from a payload's ``sequences``, ``stream`` and
+        ``starts``, replaying each call from its ``start`` as ``learn`` recorded it. The
+        occurrences are counted first (each sequence once, not once per call), so a file
+        asking for more than ``MAX_REPLAYED_PLACES`` is refused having recorded none."""
         rows = payload.get("sequences")
         if not isinstance(rows, list) or not all(isinstance(row, list) for row in rows):
             raise ValueError("matching 'sequences' must be a list of lists of event indices")
@@ -540,18 +555,59 @@ class PSL(SequenceLearner):
             for r in rows
         ]
         order = codec.require(payload["stream"], list, "'stream' must be a list")
-        for number in order:
+        starts = codec.require(
+            payload.get("starts", [1] * len(order)), list, "'starts' must be a list"
+        )
+        if len(starts) != len(order):
+            raise ValueError(f"'starts' has {len(starts)} entries for {len(order)} in 'stream'")
+        calls: list[tuple[int, int]] = []  # (sequence number, start) of each learn call
+        lowest: dict[int, int] = {}  # sequence number -> the lowest start it is replayed from
+        for number, start in zip(order, starts, strict=True):
             where = codec.require(number, int, "'stream' must hold sequence numbers")
             sequence = codec.index_in(sequences, where, "stream")
+            start = codec.require(start, int, "'starts' must hold whole numbers")
+            if not 1 <= start <= max(len(sequence), 1):
+                raise ValueError(f"start {start} is outside 1..{max(len(sequence), 1)}")
+            calls.append((where, start))
+            lowest[where] = min(start, lowest.get(where, start))
+        budget = MAX_REPLAYED_PLACES
+        costs: dict[int, list[int]] = {}  # sequence number -> its _replay_costs
+        for where, start in lowest.items():  # each is replayed once from there at least
+            costs[where] = self._replay_costs(sequences[where], start, budget)
+            budget -= costs[where][start]
+            if budget < 0:
+                break
+        if budget < 0 or sum(costs[where][start] for where, start in calls) > MAX_REPLAYED_PLACES:
+            raise ValueError(
+                f"'stream' replays more than {MAX_REPLAYED_PLACES} body occurrences"
+                " (MAX_REPLAYED_PLACES)"
+            )
+        for where, start in calls:
+            sequence = sequences[where]
             index = len(self._streams)
             self._streams.append(sequence)
-            for t in range(1, len(sequence)):
+            self._starts.append(start)
+            for t in range(start, len(sequence)):
                 place = (index << 32) | t
                 self._places_after.setdefault(sequence[t - 1], array("q")).append(place)
                 for node in self._matched_path(sequence, t)[1:]:
                     if node.places is None:
                         node.places = array("q")
                     node.places.append(place)
+
+    def _replay_costs(self, sequence: list, lowest: int, budget: int) -> list[int]:
+        """``costs[t]``: the body occurrences replaying ``sequence`` from event ``t`` records
+        (one for the event before each event, one per deeper node matched), for ``t >=
+        lowest``. Counted from the end only while they are within ``budget`` (``budget + 1``
+        stands for more), so a hostile sequence costs at most that many steps."""
+        costs = [budget + 1] * max(len(sequence), 1) + [0]
+        total = 0
+        for t in range(len(sequence) - 1, lowest - 1, -1):
+            total += max(len(self._matched_path(sequence, t)), 1)
+            if total > budget:
+                break
+            costs[t] = total
+        return costs
 
 
 def _learned_events(events: list, start: int) -> int:

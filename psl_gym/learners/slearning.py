@@ -197,20 +197,34 @@ class SLearning(SequenceLearner):
             "patterns": rows,
         }
 
+    def _restore_bests(
+        self, nodes: list[_Pattern], parents: list[int], keys: list[Hashable]
+    ) -> None:
+        """Each pattern's ``best`` from its subtree, children first (a file lists parents
+        first): what ``_touch`` for every pattern in file order gives, ties going to the first
+        in the file, at one step per pattern, not one per pattern and depth."""
+        below = [(0, 0, 0)] * len(nodes)  # best (count, seen, -number) strictly below
+        for number in range(len(nodes) - 1, 0, -1):
+            node, parent = nodes[number], parents[number]
+            best = max((node.count, node.seen, -number), below[number])
+            if best > below[parent]:
+                below[parent] = best
+                nodes[parent].best, nodes[parent].best_next = best[:2], keys[number]
+
     @classmethod
     def from_dict(cls, payload: dict[str, Any]) -> SLearning:
         """The learner of a ``to_dict()`` payload; ``ValueError`` naming what is wrong."""
         cls._check_payload(payload)
         learner = cls(payload.get("max_length"))
         events = codec.decode_event_table(payload)
-        nodes, paths, keys = [learner._root], [[]], [[]]
+        nodes, parents, keys, depths = [learner._root], [0], [None], [0]
         for number, (parent, event, count, seen) in enumerate(
             codec.require_int_rows(payload.get("patterns"), 4, "patterns")
         ):
             where = f"pattern {number + 1}"
             if not 0 <= parent <= number:
                 raise ValueError(f"{where} has parent {parent}, which is not before it")
-            if count < 1 or len(paths[parent]) >= learner.max_length:
+            if count < 1 or depths[parent] >= learner.max_length:
                 raise ValueError(f"{where} has count {count} < 1 or is longer than max_length")
             key = codec.index_in(events, event, where)
             parent_node = nodes[parent]
@@ -221,8 +235,9 @@ class SLearning(SequenceLearner):
             node = parent_node.children[key] = _Pattern(count, seen)
             learner._size += 1
             nodes.append(node)
-            paths.append([*paths[parent], node])
-            keys.append([*keys[parent], key])
-            learner._touch(paths[-1], keys[-1])
+            parents.append(parent)
+            keys.append(key)
+            depths.append(depths[parent] + 1)
+        learner._restore_bests(nodes, parents, keys)
         learner._clock = codec.require_clock(payload)
         return learner
