@@ -345,3 +345,32 @@ def test_a_file_cannot_ask_for_a_huge_network(bc_agent, tmp_path, field, value):
     write_document(path, {**read_document(path), field: value})
     with pytest.raises(FileFormatError, match="history must be|net_arch must be"):
         load_baseline(path)
+
+
+@pytest.mark.parametrize(
+    "training",
+    [
+        {"env_ids": 5},  # loaded, then psl-gym evaluate ended in a TypeError
+        {"env_ids": "KheperaLoad-v0"},  # would have been read as 14 one-letter env ids
+        {"env_ids": ["KheperaLoad-v0", 3]},
+        {"env_id": ["KheperaLoad-v0"]},
+        [["env_ids", ["KheperaLoad-v0"]]],
+    ],
+)
+def test_env_ids_that_are_not_strings_are_refused_at_load(tmp_path, training):
+    from psl_gym.agents.baseline import make_policy_network
+
+    features, commands = StageFeatures(2), [(20, 20), (0, 0)]
+    agent = BaselineAgent(
+        "bc", make_policy_network(features, commands, [4]), features=features, commands=commands
+    )
+    path = tmp_path / "bc.json.gz"
+    agent.save(path)
+    document = read_document(path)
+    write_document(path, {**document, "training": {"env_ids": ["KheperaLoad-v0"]}})
+    assert load_baseline(path).env_ids == ["KheperaLoad-v0"]
+    write_document(path, {**document, "training": {"env_id": "KheperaLoad-v0"}})
+    assert load_baseline(path).env_ids == ["KheperaLoad-v0"]
+    write_document(path, {**document, "training": training})
+    with pytest.raises(FileFormatError, match="damaged baseline agent.*('env_ids?'|'training')"):
+        load_baseline(path)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from psl_gym.agents.contexts import (
+    MAX_DURATION_BIN,
     UPPER_START,
     ContextAgent,
     ContextMemory,
@@ -195,6 +196,44 @@ def test_a_damaged_field_is_refused_at_load_not_at_the_first_act(tmp_path, damag
     path.write_text(json.dumps(document))
     with pytest.raises(FileFormatError, match="damaged context agent"):
         ContextAgent.load(path)
+
+
+def with_upper_bins(tmp_path, event):
+    """A saved toy agent's file with every length bin of its upper layer replaced by ``event``."""
+    path = tmp_path / "contexts.json"
+    toy_agent().save(path)
+    document = json.loads(path.read_text())
+    events = document["upper"]["events"]
+    assert UPPER_START in events and any(type(e) is int for e in events)
+    document["upper"]["events"] = [event if type(e) is int else e for e in events]
+    path.write_text(json.dumps(document))
+    return path
+
+
+@pytest.mark.parametrize("event", [10**18, MAX_DURATION_BIN + 1, -1, 2.5, True, "fly", [3]])
+def test_an_upper_event_that_is_no_context_start_or_length_bin_is_refused_at_load(tmp_path, event):
+    path = with_upper_bins(tmp_path, event)  # 10**18: loaded, then overflowed at the first act
+    with pytest.raises(FileFormatError, match="damaged context agent.*upper event"):
+        ContextAgent.load(path)
+
+
+def test_the_largest_length_bin_loads_and_drives(tmp_path):
+    agent = ContextAgent.load(with_upper_bins(tmp_path, MAX_DURATION_BIN))
+    _, state = agent.predict(np.zeros(8), episode_start=np.array([True]))
+    assert state[0].expected == bin_stages(MAX_DURATION_BIN) == 2.0**1000
+
+
+def test_an_agent_the_loader_would_refuse_is_not_saved(tmp_path):
+    path = tmp_path / "contexts.json"
+    agent = toy_agent()
+    agent.upper.learn([UPPER_START, "drive", 10**18])
+    with pytest.raises(ValueError, match="upper event 1000000000000000000"):
+        agent.save(path)
+    agent = toy_agent()
+    agent.agents[0].library.learn([(), FAR, (0, 500)])
+    with pytest.raises(ValueError, match=r"library event \[0, 500\]"):
+        agent.save(path)
+    assert not path.exists()
 
 
 def test_a_file_asking_for_a_huge_space_is_refused_before_it_is_built(tmp_path):

@@ -346,3 +346,82 @@ def test_load_agent_hands_other_files_to_the_baselines(tmp_path, monkeypatch):
     baselines.load_baseline = refuse
     with pytest.raises(FileFormatError, match="neither a PSL agent .* nor a baseline"):
         load_agent(zip_file)
+
+
+@pytest.mark.parametrize(
+    ("sequence", "named"),
+    [
+        ([Y_FAR, (200, 200), Y_NEAR], r"\[200, 200\]"),  # beyond the robot's 127
+        ([Y_FAR, (5, 5), (3,) * 8], r"\[3, 3, 3, 3, 3, 3, 3, 3\]"),  # levels are 0..2
+        (["start", (5, 5), Y_NEAR], "'start'"),
+    ],
+)
+def test_an_agent_the_loader_would_refuse_is_not_saved_and_the_old_file_is_kept(
+    tmp_path, sequence, named
+):
+    path = tmp_path / "agent.json"
+    trained_agent().save(path)
+    good = path.read_bytes()
+    agent = PSLAgent()
+    agent.fit([sequence])  # fit takes any events; a file holds only an agent's
+    with pytest.raises(ValueError, match=f"library event {named} is no observation or action"):
+        agent.save(path)
+    assert path.read_bytes() == good
+    assert [p.name for p in tmp_path.iterdir()] == ["agent.json"]  # no half-written file
+    PSLAgent.load(path)
+
+
+def test_save_checks_the_demonstrations_and_observations_after_as_load_does(tmp_path):
+    agent = trained_agent()
+    agent.demonstrations.append([EPISODE_START, Y_FAR, (500, 0)])
+    with pytest.raises(ValueError, match=r"demonstration event \[500, 0\]"):
+        agent.save(tmp_path / "a.json")
+    agent = trained_agent()
+    agent.observations_after[(20, 20)].add((7,) * 8)
+    with pytest.raises(ValueError, match="observations after"):
+        agent.save(tmp_path / "a.json")
+    assert not (tmp_path / "a.json").exists()
+
+
+def test_a_learned_takeover_the_loader_would_refuse_is_not_saved(tmp_path):
+    agent = trained_agent()
+    agent.learn_stages([Y_FAR], [(0, 300), Y_NEAR])
+    with pytest.raises(ValueError, match=r"\[0, 300\]"):
+        agent.save(tmp_path / "a.json")
+    assert not (tmp_path / "a.json").exists()
+
+
+def test_a_version_1_file_of_before_the_fallback_existed_loads_and_repeats(tmp_path):
+    # the first agent files (before "fallback" and "help", "observations_after",
+    # "demonstrations" and the encoder's hysteresis): the agent then repeated its last action
+    document = {
+        "format": "psl-agent",
+        "version": 1,
+        "library": {
+            "learner": "PSL",
+            "max_length": None,
+            "confidence_update": "authors",
+            "clock": 8,
+            "events": [[0] * 8, [5, 5], [1] * 8, [0, 0]],
+            "nodes": [[0, 0], [0, 1], [0, 2], [0, 3]],
+            "hypotheses": [[4, 0, 2, 0, 8], [3, 3, 2, 0, 7], [2, 2, 2, 0, 6], [1, 1, 2, 0, 5]],
+        },
+        "encoder": {"medium_threshold": 200.0, "close_threshold": 500.0},
+        "max_speed": 20,
+        "env_ids": [],
+        "observation_space": None,
+        "action_space": None,
+        "training": {"training_events": 5, "passes": 2, "final_accuracy": 1.0},
+    }
+    (tmp_path / "v1.json").write_text(json.dumps(document))
+    old = PSLAgent.load(tmp_path / "v1.json")
+    assert old.fallback == "repeat"
+    action, memory = old.act(EnvMemory(), FAR)
+    assert action == (5, 5)
+    assert old.act(memory, [900.0] * 8)[0] == (5, 5)  # never seen: repeated
+    for version in (2, 3, 4):  # later files always hold it: missing, they are damaged
+        (tmp_path / "new.json").write_text(json.dumps({**document, "version": version}))
+        with pytest.raises(FileFormatError, match="KeyError: 'fallback'"):
+            PSLAgent.load(tmp_path / "new.json")
+    (tmp_path / "stop.json").write_text(json.dumps({**document, "fallback": "stop"}))
+    assert PSLAgent.load(tmp_path / "stop.json").fallback == "stop"  # a file's own is kept

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from psl_gym.agents.psl_agent import env_ids_from_json
 from psl_gym.envs.khepera import (
     DEFAULT_MAX_SPEED,
     IR_MAX_READING,
@@ -51,7 +52,7 @@ from psl_gym.envs.khepera import (
 )
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
-from psl_gym.fileio import read_json, write_json_atomic
+from psl_gym.fileio import read_json, short_repr, write_json_atomic
 
 BASELINE_FILE_FORMAT = "psl-baseline"
 BASELINE_FILE_VERSION = 2  # 2: tensors as a safetensors blob; 1: lists of numbers
@@ -274,7 +275,7 @@ class BaselineAgent:
                 features=features,
                 commands=commands,
                 max_speed=document["max_speed"],
-                training=document["training"],
+                training=_training_from_json(document["training"]),
             )
         except (
             KeyError,
@@ -286,6 +287,20 @@ class BaselineAgent:
         ) as exc:
             problem = f"damaged baseline agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _training_from_json(training: Any) -> dict[str, Any] | None:
+    """A file's training figures, if the env ids in them are strings: ``env_ids`` hands them
+    to evaluate and benchmark, which would fail on anything else far from the file."""
+    if training is None:
+        return None
+    if not isinstance(training, dict):
+        raise ValueError(f"'training' must be an object, got {short_repr(training)}")
+    if "env_ids" in training:
+        env_ids_from_json(training["env_ids"])
+    if "env_id" in training and not isinstance(training["env_id"], str):
+        raise ValueError(f"'env_id' must be a string, got {short_repr(training['env_id'])}")
+    return training
 
 
 def _read_tensors(document: Mapping[str, Any]) -> dict[str, Any]:

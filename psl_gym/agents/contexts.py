@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -78,7 +78,7 @@ from psl_gym.agents.psl_agent import (
 )
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError
-from psl_gym.fileio import read_json, write_json_atomic
+from psl_gym.fileio import read_json, short_repr, write_json_atomic
 from psl_gym.learners import PSL
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
@@ -102,6 +102,9 @@ LENGTHS = ("segment", "total")
 DEFAULT_LENGTHS = "segment"
 STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
+# The largest length bin an upper layer may hold: 2**1000 travel, far beyond any episode's, and
+# a float still (``bin_stages`` overflows past 1024 octaves); bins are never negative.
+MAX_DURATION_BIN = 1000 * BINS_PER_OCTAVE
 # The upper layer's first event of every stream: without it the first segment has no history,
 # and a context that also comes later in the task could not tell its first length from its last.
 UPPER_START = "<start>"
@@ -505,7 +508,11 @@ class ContextAgent:
     # ------------------------------------------------------------------- files
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
+        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``);
+        ``ValueError``, and nothing written, for an event :meth:`load` would refuse."""
+        upper = None if self.upper is None else self.upper.to_dict()
+        if upper is not None:
+            _check_upper_events(upper["events"], self.contexts)
         write_json_atomic(
             path,
             {
@@ -513,7 +520,7 @@ class ContextAgent:
                     {"name": name, **agent_to_json(agent)}
                     for name, agent in zip(self.contexts, self.agents, strict=True)
                 ],
-                "upper": None if self.upper is None else self.upper.to_dict(),
+                "upper": upper,
                 "start": self.start,
                 "encoder": self.encoder.to_dict(),
                 "max_speed": self.max_speed,
@@ -557,7 +564,13 @@ class ContextAgent:
                 if not isinstance(name, str) or name in agents:
                     raise ValueError(f"context names must be distinct strings, got {name!r}")
                 agents[name] = agent_from_json(entry, encoder=encoder, max_speed=max_speed)
-            upper = None if document["upper"] is None else PSL.from_dict(document["upper"])
+            upper = document["upper"]
+            if upper is not None:
+                if not isinstance(upper, dict):
+                    raise ValueError(f"'upper' must be an object or null, got {short_repr(upper)}")
+                if isinstance(upper.get("events"), list):  # else PSL.from_dict names the problem
+                    _check_upper_events(upper["events"], agents)
+                upper = PSL.from_dict(upper)
             switching = document["switching"]
             return cls(
                 agents,
@@ -581,6 +594,21 @@ class ContextAgent:
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _check_upper_events(events: list[Any], names: Collection[str]) -> None:
+    """``ValueError`` for an upper-layer event that is no context's name, the start marker or
+    a length bin 0..MAX_DURATION_BIN: the upper layer predicts from them and ``bin_stages``
+    turns a bin into a float (10**18 overflows at the first stage)."""
+    for event in events:
+        if not (
+            (isinstance(event, str) and (event in names or event == UPPER_START))
+            or (type(event) is int and 0 <= event <= MAX_DURATION_BIN)
+        ):
+            raise ValueError(
+                f"upper event {short_repr(event)} is no context, {UPPER_START!r} or length bin "
+                f"0..{MAX_DURATION_BIN}"
+            )
 
 
 def _optional_float(value: Any) -> float | None:

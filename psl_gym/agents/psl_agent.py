@@ -93,6 +93,9 @@ EPISODE_START: Event = ()  # the first event of every sequence the library learn
 CRITERIA = ("events", "actions")  # what the training criterion counts
 FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
 DEFAULT_FALLBACK = "nearest"
+# The earliest version 1 files have no "fallback": they were saved before it existed, when the
+# agent always repeated its last action.
+V1_FALLBACK = "repeat"
 DEFAULT_HELP_TAU = 10.0  # stages (1 s): the time constant of the familiarity behind help
 HELP_AFTER_UNMATCHED = 5  # stages in a row with no action predicted (0.5 s): it asks
 # training figures the agents compute with after loading (whole numbers; True: may be null)
@@ -413,17 +416,24 @@ class PSLAgent:
     # ------------------------------------------------------------------- files
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
+        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``).
+
+        ``ValueError``, and nothing written, for an event :meth:`load` would refuse (fit and
+        learn_stages take any events): the file written is one that loads.
+        """
+        entry = agent_to_json(self)
+        demonstrations = demonstrations_to_json(self.demonstrations)
+        _check_agent_events(demonstrations["events"], "demonstration")
         write_json_atomic(
             path,
             {
-                **agent_to_json(self),
+                **entry,
                 "encoder": self.encoder.to_dict(),
                 "max_speed": self.max_speed,
                 "observation_space": space_to_json(self.observation_space),
                 "action_space": space_to_json(self.action_space),
                 "help": {"threshold": self.help_threshold, "tau": self.help_tau},
-                "demonstrations": demonstrations_to_json(self.demonstrations),
+                "demonstrations": demonstrations,
             },
             file_format=AGENT_FILE_FORMAT,
             version=AGENT_FILE_VERSION,
@@ -441,6 +451,8 @@ class PSLAgent:
             versions={1, 2, 3, AGENT_FILE_VERSION},
             document=document,
         )
+        if document["version"] == 1:
+            document = {"fallback": V1_FALLBACK, **document}
         try:
             agent = agent_from_json(
                 document,
@@ -465,9 +477,11 @@ class PSLAgent:
 
 def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
     """What :func:`agent_from_json` reads: the agent's library, env ids, training, fallback and
-    ``observations_after`` (a two-layer file holds one such entry per context)."""
-    return {
-        "library": agent.library.to_dict(),
+    ``observations_after`` (a two-layer file holds one such entry per context). Their events
+    pass the loader's checks (``ValueError`` otherwise), so a file of them loads; that costs a
+    look at each distinct event and ``observations_after`` entry, not at each hypothesis."""
+    entry = {
+        "library": _library_from_json(agent.library.to_dict()),
         "env_ids": agent.env_ids,
         "training": agent.training,
         "fallback": agent.fallback,
@@ -476,6 +490,8 @@ def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
             for action, events in sorted(agent.observations_after.items())
         ],
     }
+    _observations_after(entry["observations_after"])
+    return entry
 
 
 def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
@@ -599,11 +615,19 @@ def _library_from_json(library: Any) -> dict[str, Any]:
 def _check_agent_events(events: list[Any], what: str) -> None:
     for event in events:
         if not (event == [] or _is_int_list(event, 2) or _is_levels(event)):
-            raise ValueError(f"{what} event {short_repr(event)} is no observation or action")
+            raise ValueError(
+                f"{what} event {short_repr(event)} is no observation or action (8 levels "
+                f"0..{CLOSE}, 2 whole speeds within ±{NATIVE_SPEED_LIMIT}, or the start [])"
+            )
 
 
 def _is_levels(value: Any) -> bool:
-    return _is_int_list(value, NUM_IR_SENSORS) and all(0 <= level <= CLOSE for level in value)
+    """Whether ``value`` is 8 integer levels 0..CLOSE (one pass: save checks every one too)."""
+    return (
+        isinstance(value, list)
+        and len(value) == NUM_IR_SENSORS
+        and all(type(level) is int and 0 <= level <= CLOSE for level in value)
+    )
 
 
 def _is_int_list(value: Any, length: int) -> bool:
