@@ -196,6 +196,14 @@ def test_batched_predict_keeps_each_envs_history(bc_agent):
         bc_agent.predict(a[0], state)
 
 
+@pytest.mark.parametrize("reading", [np.nan, np.inf])
+def test_a_reading_that_is_not_finite_is_a_clear_error(bc_agent, reading):
+    observation = np.full(8, 100.0)
+    observation[3] = reading
+    with pytest.raises(ValueError, match="IR readings must be finite"):
+        bc_agent.predict(observation)
+
+
 def test_train_and_evaluate_bc_and_ppo_through_the_cli(wall_dataset, tmp_path, capsys):
     bc_file, ppo_file = str(tmp_path / "bc.json.gz"), str(tmp_path / "ppo.json.gz")
     assert main(["train", wall_dataset, "--algo", "bc", "--out", bc_file]) == 0

@@ -198,6 +198,8 @@ class BaselineAgent:
         readings = np.asarray(observation, dtype=np.float32)
         batched = readings.ndim == 2
         readings = readings.reshape(-1, NUM_IR_SENSORS)
+        if not np.all(np.isfinite(readings)):  # torch would fail on it with an obscure error
+            raise ValueError(f"IR readings must be finite, got {observation!r}")
         count = len(readings)
         stages = self.features.empty(count) if state is None else np.array(state, np.float32)
         if stages.shape != (count, self.features.history, NUM_IR_SENSORS):
