@@ -115,6 +115,14 @@ def test_learn_stages_learns_in_context_at_the_cost_of_learn():
     assert agent.training["online_events"] == 4
 
 
+def test_a_takeover_with_an_unhashable_event_changes_nothing():
+    agent = tiny_agent()
+    size, after = len(agent.library), {k: set(v) for k, v in agent.observations_after.items()}
+    with pytest.raises(TypeError, match="not hashable"):
+        agent.learn_stages([FAR], [(7, 7), [0] * 8])
+    assert len(agent.library) == size and agent.observations_after == after
+
+
 def test_scripted_coaching_takes_over_hands_back_and_learns(load_agent_file, datasets_path):
     agent = PSLAgent.load(load_agent_file)
     size = len(agent.library)

@@ -241,14 +241,14 @@ class PSLAgent:
         history = _started(context)[-(self._history_cap + 1) :]
         sequence = [*history, *events]
         taught = sequence[max(len(history) - 1, 0) :]  # the taught events, and the one before
+        # the agent's own stages are history only: they are not learned as if demonstrated
+        specific = self.library.confidence_update == "authors"
+        start, size = max(len(history), 1), len(self.library)
+        trace = self.library.learn(sequence, start=start, specific=specific)  # checks the events
         for before, after in pairwise(taught):
             if is_action_event(before) and not is_action_event(after):
                 self.observations_after.setdefault(before, set()).add(after)
                 self._after_arrays.pop(before, None)
-        # the agent's own stages are history only: they are not learned as if demonstrated
-        specific = self.library.confidence_update == "authors"
-        start, size = max(len(history), 1), len(self.library)
-        trace = self.library.learn(sequence, start=start, specific=specific)
         if self.tests_corrections:
             self._test_corrections(sequence, start, size, trace.sizes)
         self.training["online_events"] = self.training.get("online_events", 0) + len(events)
