@@ -139,3 +139,22 @@ def test_without_a_display_the_teleop_command_stops_at_once(datasets_path, capsy
 def test_a_missing_display_is_named(environ, platform, reason):
     found = no_display_reason(environ, platform)
     assert found == reason if reason is None else reason in found
+
+
+def test_ctrl_c_in_teleop_says_what_the_dataset_kept(datasets_path, capsys, monkeypatch):
+    from psl_gym.cli import teleop
+
+    monkeypatch.setattr(teleop, "check_display", lambda pygame: None)  # the dummy driver: tests
+    pygame.display.init()
+    press(pygame.K_UP, pygame.K_RETURN)
+    assert main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1", "--fps", "0"]) == 0
+    capsys.readouterr()
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(teleop.TeleopSession, "run", interrupted)
+    argv = ["teleop", FAKE_ID, "--dataset", "cli-v0", "--overwrite", "--fps", "0"]
+    assert main(argv) == 130
+    assert "dataset 'cli-v0' is left as it was" in capsys.readouterr().err
+    assert load_dataset("cli-v0").total_episodes == 1

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from psl_gym.cli.common import (
@@ -67,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     check_display(pygame)
     with user_errors():
         env = make_env(args.env_id, render_mode="rgb_array", **dict(args.env_kwarg))
+        writer = None
         try:
             with DatasetWriter(  # an overwrite replaces the old dataset when the session ends
                 args.dataset,
@@ -83,6 +85,10 @@ def run(args: argparse.Namespace) -> int:
                 except pygame.error as exc:  # no display to open
                     raise CommandError(f"cannot open the teleop window: {exc}") from None
                 kept = session.run()
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: say what the dataset kept
+            if writer is not None:
+                print(f"psl-gym teleop: {writer.interruption_message()}", file=sys.stderr)
+            raise
         finally:
             env.close()
     print(f"kept {kept} episodes in dataset {args.dataset!r}")
