@@ -124,6 +124,20 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
     assert library.statistics()["max_length"] <= 3 and library.training["criterion"] == "actions"
     plain = ["train", "load-v0", "--out", str(out), "--lengths", "total"]
     assert main(plain) == 2 and "for --algo psl-contexts only" in capsys.readouterr().err
+    plain = ["train", "load-v0", "--out", str(out), "--composite", "other-v0"]
+    assert (
+        main(plain) == 2 and "--composite for --algo psl-contexts only" in capsys.readouterr().err
+    )
+    out.unlink()
+    for bad, message in (  # the PSL options are checked for every context's library too
+        (["--max-passes", "0"], "max_passes must be at least 1"),
+        (["--max-length", "0"], "max_length must be an integer >= 1"),
+        (["--target-accuracy", "nan"], "the target accuracy must be in (0, 1]"),
+        (["--target-accuracy", "2"], "the target accuracy must be in (0, 1]"),
+        (["--composite", "load-v0"], "dataset 'load-v0' given more than once"),
+    ):
+        assert main([*argv, *bad]) == 2 and message in capsys.readouterr().err
+        assert not out.exists()
 
 
 def test_recognize_refuses_what_is_no_context_agent(datasets_path, tmp_path, capsys):

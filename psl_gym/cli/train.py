@@ -150,9 +150,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--algo {args.algo} needs at least one DATASET_ID")
     if args.algo == "ppo" and not args.env:
         raise CommandError("--algo ppo needs --env ENV_ID")
-    repeated = sorted({d for d in args.datasets if args.datasets.count(d) > 1})
+    named = [*args.datasets, *args.composite]
+    repeated = sorted({d for d in named if named.count(d) > 1})
     if repeated:  # each episode would count twice
         raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+    if args.composite and args.algo != "psl-contexts":
+        raise CommandError("--composite for --algo psl-contexts only")
     switching = {  # the two-layer agent's settings given on the command line
         name: getattr(args, name)
         for name in ("lengths", "fraction")

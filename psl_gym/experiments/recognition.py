@@ -24,6 +24,7 @@ from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.envs.registration import make_env
 from psl_gym.errors import InputError
 from psl_gym.experiments.protocol import CORRIDOR, DELIVERY, LOAD, UNLOAD
+from psl_gym.experiments.training import PSL_OPTIONS, check_psl_options
 
 # A composite task -> the behaviours it is made of (the paper's Task 4: Tasks 1-3).
 COMPOSITE_TASKS: dict[str, tuple[str, ...]] = {DELIVERY: (LOAD, CORRIDOR, UNLOAD)}
@@ -111,8 +112,13 @@ def train_contexts(
     saved to ``out`` if given."""
     if not dataset_ids:
         raise InputError("a context agent needs at least one (non-composite) dataset")
-    if len(set(dataset_ids)) != len(dataset_ids):
-        raise InputError("a dataset is named twice: each dataset is one context")
+    named = [*dataset_ids, *composite_ids]
+    if len(set(named)) != len(named):
+        raise InputError("a dataset is named twice: its episodes would count twice")
+    check_psl_options(
+        fallback=fallback,
+        **{k: v for k, v in options.items() if k in PSL_OPTIONS},
+    )
     encoder = encoder or EventEncoder()
     contexts: dict[str, list[list[Event]]] = {}
     context_envs: dict[str, str] = {}

@@ -57,6 +57,29 @@ def fit_psl(
     return agent
 
 
+PSL_OPTIONS = ("target_accuracy", "max_passes", "max_length", "criterion")  # checked below
+
+
+def check_psl_options(
+    *,
+    target_accuracy: float = TARGET_ACCURACY,
+    max_passes: int = MAX_PASSES,
+    max_length: int | None = None,
+    criterion: str = "events",
+    fallback: str = DEFAULT_FALLBACK,
+) -> None:
+    """``InputError`` for a PSL training option that would fail, before any dataset is read
+    (for one library and for every context's)."""
+    if not 0 < target_accuracy <= 1:  # also refuses NaN
+        raise InputError(f"the target accuracy must be in (0, 1], got {target_accuracy}")
+    try:  # a dry run on no data checks the max length, fallback, criterion and pass limit
+        PSLAgent(PSL(max_length=max_length), fallback=fallback).fit(
+            [], max_passes=max_passes, criterion=criterion
+        )
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
 def train_psl(
     dataset_ids: Sequence[str],
     out: str | os.PathLike | None = None,
@@ -75,14 +98,13 @@ def train_psl(
     datasets must fit that env's spaces; they may come from other envs (Task 4 learns from the
     sub-tasks' demonstrations too).
     """
-    if not 0 < target_accuracy <= 1:
-        raise InputError(f"the target accuracy must be in (0, 1], got {target_accuracy}")
-    try:  # a dry run on no data checks the max length, fallback, criterion and pass limit
-        PSLAgent(PSL(max_length=max_length), fallback=fallback).fit(
-            [], max_passes=max_passes, criterion=criterion
-        )
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
+    check_psl_options(
+        target_accuracy=target_accuracy,
+        max_passes=max_passes,
+        max_length=max_length,
+        criterion=criterion,
+        fallback=fallback,
+    )
     if env_id is not None:
         env = make_env(env_id)
         try:
