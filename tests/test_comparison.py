@@ -93,3 +93,16 @@ def test_command_line(tmp_path, capsys):
     (tmp_path / "a-file").write_text("")
     assert main(["compare", "--out", str(tmp_path / "a-file" / "out")]) == 2  # not a folder
     assert "a-file" in capsys.readouterr().err
+
+
+def test_cases_of_one_name_and_a_repeated_m_are_refused(tmp_path, capsys):
+    (tmp_path / "sub").mkdir()
+    for path in (tmp_path / "x.txt", tmp_path / "sub" / "x.txt"):
+        path.write_text("A B A B\n")
+    argv = ["compare", "--no-sine", "--out", str(tmp_path / "out")]
+    files = ["--sequence-file", str(tmp_path / "x.txt")]
+    twice = [*files, "--sequence-file", str(tmp_path / "sub" / "x.txt")]
+    assert main([*argv, *twice]) == 2 and "two cases named 'x'" in capsys.readouterr().err
+    assert main([*argv, *files, "--slearning-m", "3", "--slearning-m", "3"]) == 2
+    assert "m given twice" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

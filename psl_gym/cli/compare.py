@@ -70,12 +70,17 @@ def run(args: argparse.Namespace) -> int:
     cases: dict[str, list] = {} if args.no_sine else {CASE3: [sine_case(args.seed, args.jitter_s)]}
     with user_errors():  # a bad sequence file, an --out that cannot be written
         for path in args.sequence_file:
-            cases[case_name(path)] = read_sequence_file(path)
+            name = case_name(path)
+            if name in cases:  # the later file would replace the case
+                raise CommandError(f"two cases named {name!r}: rename {path}")
+            cases[name] = read_sequence_file(path)
         if not cases:
             raise CommandError("no case to compare: give --sequence-file or drop --no-sine")
         lengths = args.slearning_m or SLEARNING_MAX_LENGTHS
         if any(m < 1 for m in lengths):
             raise CommandError(f"S-Learning's m must be >= 1, got {lengths}")
+        if len(set(lengths)) != len(lengths):
+            raise CommandError(f"S-Learning's m given twice: {lengths}")
         results = compare_learners(cases, args.out, lengths)
     for result in results:
         print(
