@@ -13,6 +13,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import psl_gym  # noqa: F401  (registers the envs)
 from psl_gym.envs.registration import ENV_SPECS
 from psl_gym.envs.world.geometry import angle_difference
+from psl_gym.envs.world.layouts import WALL_THICKNESS_MM
+from psl_gym.envs.world.robot import ROBOT_RADIUS_MM
 
 SIM_IDS = [env_id for env_id, *_ in ENV_SPECS if env_id != "KheperaSerial-v0"]
 INFO_KEYS = {"is_success", "phase", "pose", "carrying", "collision", "command", "reward_terms"}
@@ -335,3 +337,25 @@ def test_delivery_does_not_unload_at_the_turn():
     drive.face(-math.pi / 2)  # facing south, like in the unload corner
     drive.wait(5.0)
     assert drive.info["carrying"] and drive.info["phase"] == "deliver"
+
+
+@pytest.mark.parametrize(("env_id", "seed"), [("KheperaLoad-v0", 9), ("KheperaDelivery-v0", 3)])
+def test_at_the_top_speed_the_robot_stays_out_of_the_walls(env_id, seed):
+    """At 127 units (~1 m/s) 10 ms substeps moved the robot 10 mm each, and against a cylinder
+    pushed into a wall it went through the 20 mm wall and out of the arena."""
+    env = gym.make(env_id, max_speed=127, max_episode_steps=300).unwrapped
+    env.reset(seed=seed)
+    x_min, y_min, x_max, y_max = env.layout.bounds
+    deepest = 0.0
+    for _ in range(300):
+        _, _, terminated, truncated, info = env.step(np.array([1.0, 0.9], dtype=np.float32))
+        x, y, _ = info["pose"]
+        assert x_min < x < x_max and y_min < y < y_max
+        for wall in env.layout.walls:  # how far the body reaches into a wall, mm
+            nearest_x = min(max(x, wall.x_min), wall.x_max)
+            nearest_y = min(max(y, wall.y_min), wall.y_max)
+            deepest = max(deepest, ROBOT_RADIUS_MM - math.hypot(x - nearest_x, y - nearest_y))
+        if terminated or truncated:
+            break
+    env.close()
+    assert deepest < WALL_THICKNESS_MM

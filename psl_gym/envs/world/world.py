@@ -3,10 +3,10 @@
 No gymnasium here: the envs, the virtual serial robot and the scripted teachers all drive this.
 The pymunk space is in mm, g and s. The robot is a dynamic body whose velocity is set from the
 wheel speeds (kinematic drive), so that pymunk resolves its contacts: it stops at walls, slides
-along them and pushes cylinders. Physics runs in substeps of <= 10 ms (>= 100 Hz); a chunk in
-which nothing is within reach of the robot is one step, which for a free body is exactly the
-same motion. Cylinders slide with floor friction (a pivot and a gear joint to the static body,
-the usual top-down friction in pymunk).
+along them and pushes cylinders. Physics runs in substeps of <= 10 ms (>= 100 Hz) and <= 2 mm
+of travel; a chunk in which nothing is within reach of the robot is one step, which for a free
+body is exactly the same motion. Cylinders slide with floor friction (a pivot and a gear joint
+to the static body, the usual top-down friction in pymunk).
 """
 
 from __future__ import annotations
@@ -24,6 +24,10 @@ from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM, Layout
 from psl_gym.envs.world.robot import ROBOT_MASS_G, ROBOT_RADIUS_MM, DifferentialDrive
 
 SUBSTEP_S = 0.01  # physics at >= 100 Hz
+# and at most this travel per substep: at the top speed (127 units, ~1 m/s) 10 ms substeps move
+# the robot 10 mm, and pushing into a 20 mm wall it went through; at the default max_speed (20,
+# 16 mm per 0.1 s) 10 ms substeps move it less, so those runs are unchanged
+MAX_SUBSTEP_TRAVEL_MM = 2.0
 FREE_MARGIN_MM = 5.0  # extra clearance before a chunk counts as free flight
 HANDS_STEP_S = 0.1  # the hands' state machine runs at least this often
 CYLINDER_MASS_G = 35.0  # ASSUMPTION: 5 cm wooden block, about 3 cm high
@@ -187,11 +191,15 @@ class World:
         self.pushed = contacts["touched_cylinder"]
 
     def _physics(self, dt_s: float) -> None:
-        substeps = max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9))
-        sub_dt = dt_s / substeps  # <= 10 ms
         if self.wheel_noise > 0.0:  # a new slip per chunk (<= 0.1 s)
             self.drive.set_slip(*(1.0 + self.wheel_noise * self.rng.standard_normal(2)))
         forward, turn = self.drive.advance(dt_s)  # mean motion over the chunk
+        substeps = max(
+            1,
+            math.ceil(dt_s / SUBSTEP_S - 1e-9),
+            math.ceil(abs(forward) * dt_s / MAX_SUBSTEP_TRAVEL_MM - 1e-9),
+        )
+        sub_dt = dt_s / substeps  # <= 10 ms, and <= 2 mm of travel
         body, step, contacts = self.body, self.space.step, self._contacts
         # Aim the body once per chunk along the chord of the arc the wheels drive: the free body
         # then ends the chunk exactly where the arc does (substeps lie within 1 mm of the arc),
