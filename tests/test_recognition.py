@@ -149,6 +149,11 @@ def test_recognize_refuses_what_is_no_context_agent(datasets_path, tmp_path, cap
     assert main(["recognize", "missing-v0", "--agent", str(tmp_path / "psl.json")]) == 2
     argv = ["train", "--algo", "psl-contexts", "--out", str(tmp_path / "x.json")]
     assert main(argv) == 2 and "needs at least one DATASET_ID" in capsys.readouterr().err
+    agent = ["--agent", str(tmp_path / "psl.json")]
+    assert main(["recognize", "load-v0", "load-v0", *agent]) == 2  # its stages counted twice
+    assert "given more than once" in capsys.readouterr().err
+    assert main(["recognize", "load-v0", *agent, "--out", ""]) == 2
+    assert "--out needs a folder" in capsys.readouterr().err
 
 
 def test_the_benchmark_has_the_two_layer_agent_without_its_fallback_too():

@@ -51,10 +51,17 @@ def run(args: argparse.Namespace) -> int:
     from psl_gym.experiments.recognition import recognize_demonstrations
     from psl_gym.fileio import write_json_atomic
 
+    repeated = sorted({d for d in args.datasets if args.datasets.count(d) > 1})
+    if repeated:  # its stages would be scored twice
+        raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+    if args.out is not None and not args.out:
+        raise CommandError("--out needs a folder")
     with user_errors():
         agent = ContextAgent.load(args.agent)
         demos = load_demonstrations(args.datasets)
         report = recognize_demonstrations(agent, demos, offline=args.offline)
+        if not report["stages"] and report["accuracy"] is None and not report["episodes"]:
+            raise CommandError("no episodes to recognize")
         if args.out:
             write_json_atomic(
                 Path(args.out) / "recognition.json",
@@ -67,8 +74,6 @@ def run(args: argparse.Namespace) -> int:
                 file_format=RESULT_FORMAT,
                 version=RESULT_VERSION,
             )
-    if not report["stages"] and report["accuracy"] is None and not report["episodes"]:
-        raise CommandError("no episodes to recognize")
     summary = {key: report[key] for key in ("accuracy", "stages", "per_context")}
     print(json.dumps(summary) if args.json else format_report(report))
     return 0
