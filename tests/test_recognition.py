@@ -135,6 +135,7 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
         (["--target-accuracy", "nan"], "the target accuracy must be in (0, 1]"),
         (["--target-accuracy", "2"], "the target accuracy must be in (0, 1]"),
         (["--composite", "load-v0"], "dataset 'load-v0' given more than once"),
+        (["--env", protocol.LOAD], "--env is for --algo psl and ppo, not --algo psl-contexts"),
     ):
         assert main([*argv, *bad]) == 2 and message in capsys.readouterr().err
         assert not out.exists()

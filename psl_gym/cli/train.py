@@ -156,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
     if args.composite and args.algo != "psl-contexts":
         raise CommandError("--composite for --algo psl-contexts only")
+    if args.env and args.algo in ("psl-contexts", "bc"):  # they would ignore it
+        raise CommandError(f"--env is for --algo psl and ppo, not --algo {args.algo}")
     switching = {  # the two-layer agent's settings given on the command line
         name: getattr(args, name)
         for name in ("lengths", "fraction")
