@@ -382,3 +382,8 @@ def test_env_ids_that_are_not_strings_are_refused_at_load(tmp_path, training):
     write_document(path, {**document, "training": training})
     with pytest.raises(FileFormatError, match="damaged baseline agent.*('env_ids?'|'training')"):
         load_baseline(path)
+    agent.training = training  # and an agent holding them is not saved: the old file stays
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match="'env_ids?'|'training'"):
+        agent.save(path)
+    assert path.read_bytes() == before

@@ -224,9 +224,11 @@ class BaselineAgent:
     # ------------------------------------------------------------------- files
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``)."""
+        """Write the agent as a versioned JSON file (gzip when the name ends in ``.gz``);
+        ``ValueError``, and nothing written, for training figures :meth:`load` would refuse."""
         from safetensors.torch import save
 
+        _training_from_json(self.training)
         tensors = {
             name: value.detach().cpu().contiguous()
             for name, value in self.policy.state_dict().items()
