@@ -317,8 +317,8 @@ def coach_episode(
     if takeover is not None and not episode.interrupted:  # the episode ended it: keep it
         events.append(agent.encoder.observation_event(observation, memory.levels))
         learn_takeover()
-    if not done and not (recorder.terminations[-1] or recorder.truncations[-1]):
-        recorder.truncations[-1] = True  # cut short: by an interrupt or the person's escape
+    if not done:  # cut short: by an interrupt or the person's escape
+        recorder.truncations[-1] = True
     return episode
 
 
