@@ -47,6 +47,13 @@ def episodes_argument(text: str) -> int:
     return episodes
 
 
+def check_distinct_datasets(dataset_ids: list[str]) -> None:
+    """``CommandError`` for a dataset named more than once: its episodes would count twice."""
+    repeated = sorted({d for d in dataset_ids if dataset_ids.count(d) > 1})
+    if repeated:
+        raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+
+
 def json_nesting(text: str) -> int:
     """How deep JSON lists and objects nest in ``text`` (brackets inside strings do not count).
 

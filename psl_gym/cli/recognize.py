@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from psl_gym.cli.common import CommandError, user_errors
+from psl_gym.cli.common import CommandError, check_distinct_datasets, user_errors
 
 RESULT_FORMAT = "psl-gym-recognition"
 RESULT_VERSION = 1
@@ -51,9 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from psl_gym.experiments.recognition import recognize_demonstrations
     from psl_gym.fileio import write_json_atomic
 
-    repeated = sorted({d for d in args.datasets if args.datasets.count(d) > 1})
-    if repeated:  # its stages would be scored twice
-        raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+    check_distinct_datasets(args.datasets)  # its stages would be scored twice
     if args.out is not None and not args.out:
         raise CommandError("--out needs a folder")
     with user_errors():

@@ -22,7 +22,13 @@ from psl_gym.agents.encoding import (
     EventEncoder,
 )
 from psl_gym.agents.psl_agent import CRITERIA, DEFAULT_FALLBACK, FALLBACKS
-from psl_gym.cli.common import CommandError, add_env_kwargs_argument, seed_argument, user_errors
+from psl_gym.cli.common import (
+    CommandError,
+    add_env_kwargs_argument,
+    check_distinct_datasets,
+    seed_argument,
+    user_errors,
+)
 from psl_gym.errors import InputError
 from psl_gym.experiments import training
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
@@ -150,10 +156,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--algo {args.algo} needs at least one DATASET_ID")
     if args.algo == "ppo" and not args.env:
         raise CommandError("--algo ppo needs --env ENV_ID")
-    named = [*args.datasets, *args.composite]
-    repeated = sorted({d for d in named if named.count(d) > 1})
-    if repeated:  # each episode would count twice
-        raise CommandError(f"dataset {', '.join(map(repr, repeated))} given more than once")
+    check_distinct_datasets([*args.datasets, *args.composite])
     if args.composite and args.algo != "psl-contexts":
         raise CommandError("--composite for --algo psl-contexts only")
     if args.env and args.algo in ("psl-contexts", "bc"):  # they would ignore it
