@@ -147,6 +147,27 @@ def test_the_teacher_stops_close_to_the_cylinder_without_pushing_it_away():
         assert 0.0 <= gap <= 40.0, (seed, gap)
 
 
+# Demonstration seeds of the protocol (sets 2, 4 and 6) where the cylinder slides off the robot's
+# nose towards the wall and the robot passes it: the teacher once drove on into the pile's end
+# wall for the rest of the minute (about 480 stages in wall contact).
+@pytest.mark.parametrize("seed", [202003, 204005, 206020])
+def test_the_teacher_pushes_on_a_cylinder_that_slid_off_the_robot_s_nose(seed):
+    episode, teacher = _episode("KheperaUnload-v0", seed)
+    assert teacher.slid_off  # it backed up behind the cylinder and pushed it again
+    assert episode.infos[-1]["is_success"]
+    assert not any(info["collision"] for info in episode.infos)
+
+
+def test_backing_away_towards_a_wall_the_teacher_first_turns_the_robot_along_the_corridor():
+    # seed 202044: backing away straight, the old teacher touched the pile's wall for 5 stages
+    episode, teacher = _episode("KheperaUnload-v0", 202044)
+    names = [command_name(action, 20) for action in episode.actions]
+    backed = names.index("back")
+    assert any(name.startswith("spin") for name in names[backed : names.index("stop", backed)])
+    assert not teacher.slid_off and episode.infos[-1]["is_success"]
+    assert not any(info["collision"] for info in episode.infos)
+
+
 def test_predict_takes_one_env_batched_or_not():
     env = gym.make("KheperaUnload-v0")
     teacher = make_teacher(env)

@@ -36,7 +36,10 @@ situation wants another:
   turns right to the cylinder, pushes it along the pile corridor until it sees it ``PUSH_MM``
   from where the hand put it (drawn per demonstration: the paper's distance, "about 10
   centimeters", was not controlled), backs away until ``BACK_AWAY_CLEAR_MM`` clear and turns
-  away. Task 2 is one lap of the loop; Task 4 is Tasks 1 and 3 joined by Fig. 1's corridors.
+  away. Should the cylinder slide off the robot's nose and the robot pass it (``SLID_OFF_RAD``),
+  it backs up behind it, turns to it and pushes it on; where backing away would touch a wall, it
+  first turns the robot along the pile corridor. Task 2 is one lap of the loop; Task 4 is Tasks
+  1 and 3 joined by Fig. 1's corridors.
 
 Mistakes. With ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
 and then presses a wrong steering key while cruising along a corridor (``MISTAKE_RATE`` per
@@ -104,6 +107,16 @@ RETRY_BACK_S = 0.6  # it then backs up this long and tries again
 # 2-3 cm further: "about 10 centimeters" (Sect. 4.1).
 PUSH_MM = (70.0, 110.0)
 BACK_AWAY_CLEAR_MM = 65.0  # robot edge to cylinder edge before turning away (the env wants 50)
+# Pushing, it sees the cylinder beside or behind the robot: it slid off the nose (towards the
+# wall the hand put it beside) and the robot is passing it; it turns to it again and pushes it on
+# where it lies.
+SLID_OFF_RAD = math.radians(90.0)
+REPUSH_AHEAD_RAD = math.radians(60.0)  # it backs up until the cylinder is this close to ahead
+REPUSH_GAP_MM = 20.0  # and this far from the robot's edge, then turns to it again
+REPUSH_AIM_MM = 25.0  # pushing it on, it aims this far off its centre, towards the middle line
+# Backing away, where the back key would touch a wall this soon, it first turns the robot along
+# the pile corridor.
+BACK_WALL_LOOK_S = 0.3
 ROBOT_PLUS_CYLINDER_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM  # centre to centre, touching
 
 Point = tuple[float, float]  # mm
@@ -265,10 +278,13 @@ class Teacher:
         person watching sees a crash coming. False before the episode's first stage."""
         if self._world is None or self._world is not self.base.world or not self.commands:
             return False
-        ahead = [self.commands[-1]] * _stages(seconds)
-        x, y, _ = self._expected(self.pose, self.wheels, ahead)[0]
-        walls = self._world.layout.walls
-        return not circle_clear((x, y), ROBOT_RADIUS_MM + margin_mm, walls)
+        return self._would_touch_wall(self.commands[-1], seconds, margin_mm)
+
+    def _would_touch_wall(self, command: str, seconds: float, margin_mm: float = 0.0) -> bool:
+        """Whether holding ``command`` for ``seconds`` would bring the robot, as it sees it,
+        within ``margin_mm`` of a wall."""
+        x, y, _ = self._expected(self.pose, self.wheels, [command] * _stages(seconds))[0]
+        return not circle_clear((x, y), ROBOT_RADIUS_MM + margin_mm, self.base.world.layout.walls)
 
     # ------------------------------------------------------------------ perception and timing
 
@@ -420,6 +436,20 @@ class Teacher:
             return "stop"
         return self._drive("slow" if to_go < SLOW_WITHIN_MM else "forward")
 
+    def _repush_aim(self, cylinder: Point) -> Point:
+        """Where it steers to push the cylinder on where it lies (by a wall, where it slid):
+        ``REPUSH_AIM_MM`` on its corridor-middle side, so the robot keeps off that wall."""
+        offset = self.pile.offset(cylinder)  # > 0: left of the middle line
+        shift = -math.copysign(min(abs(offset), REPUSH_AIM_MM), offset)
+        heading = self.pile.heading() + math.pi / 2  # to the left
+        return (cylinder[0] + shift * math.cos(heading), cylinder[1] + shift * math.sin(heading))
+
+    def _passed(self, point: Point, off_rad: float = SLID_OFF_RAD) -> bool:
+        """Whether, in the view it has (not the pose it expects now), ``point`` lies more than
+        ``off_rad`` off the robot's heading (by default: beside or behind it)."""
+        seen = self.seen.pose
+        return abs(angle_difference(_heading_to(seen, point), seen[2])) > off_rad
+
     # Loading (Tasks 1 and 4).
     def _loading_begin(self, after: list[Point]) -> None:
         layout = self.base.layout
@@ -467,24 +497,42 @@ class Teacher:
         self.push_mm = float(self.rng.uniform(*PUSH_MM))
         self.pile = Path([layout.unload_spot, layout.route[-1]])  # into the blind pile corridor
         self.unload_step = "face"
+        self.slid_off = False  # the cylinder slid off the robot's nose while it pushed
 
     def _unload(self) -> str | None:
-        """Turn to the unloaded cylinder, push it, back away; None once backed away."""
+        """Turn to the unloaded cylinder, push it, back away; None once backed away. Should the
+        cylinder slide off the robot's nose and the robot pass it, back up behind it, turn to it
+        and push it on."""
         cylinder, start = self.seen.unloaded, self.base.world.hands.unload_point
         if cylinder is None:
             return "stop"
         towards = _heading_to(self.pose, cylinder)
         if self.unload_step == "face":
-            spin = self._spin_towards(towards, clockwise=True)
+            # the first time a right turn (the hand put it on the right), again the short way
+            spin = self._spin_towards(towards, clockwise=None if self.slid_off else True)
             if spin is not None:
                 return spin
             self.unload_step, self.path = "push", self.pile
         if self.unload_step == "push":
-            if math.dist(cylinder, start) < self.push_mm:
+            if math.dist(cylinder, start) >= self.push_mm:
+                self.unload_step = "back"
+            elif self._passed(cylinder):
+                self.unload_step, self.slid_off = "behind", True
+            elif self.slid_off:
+                return self._steer(self._repush_aim(cylinder), "slow")
+            else:
                 return self._drive("slow")  # straight along the pile corridor
-            self.unload_step = "back"
         gap = math.dist(self.pose[:2], cylinder) - ROBOT_PLUS_CYLINDER_MM
+        if self.unload_step == "behind":
+            if self._passed(cylinder, REPUSH_AHEAD_RAD) or gap < REPUSH_GAP_MM:
+                return "back"
+            self.unload_step = "face"
+            return self._unload()
         if self.unload_step == "back" and gap < BACK_AWAY_CLEAR_MM:
+            if self._would_touch_wall("back", BACK_WALL_LOOK_S):  # straighten up first
+                spin = self._spin_towards(self.pile.heading())
+                if spin is not None:
+                    return spin
             return "back"
         self.unload_step = "done"
         return None
