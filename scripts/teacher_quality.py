@@ -7,8 +7,12 @@ the share of episodes that succeed, of those that succeed without touching a wal
 wall-contact stages per episode (mean and maximum).
 
     python scripts/teacher_quality.py [--seeds 40] [--seed 500000] [--deterministic]
+    python scripts/teacher_quality.py --protocol 10
 
 The default seeds are the protocol's development layouts, where the teacher is tuned.
+``--protocol SETS`` instead plays each task's paper-scale demonstration seeds of sets 0 to
+SETS - 1 (the demonstrations the benchmark records) and lists every one that fails or touches a
+wall.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import gymnasium as gym
 import psl_gym  # noqa: F401  (registers the envs)
 from psl_gym.agents.teachers import make_teacher
 from psl_gym.data.episodes import run_episode
-from psl_gym.experiments.protocol import SEED_RANGES, TASKS
+from psl_gym.experiments.protocol import PAPER_SCALE, SEED_RANGES, TASKS, demonstration_seeds
 
 
 def quality(env_id: str, seeds: range, deterministic: bool = False) -> dict[str, float]:
@@ -48,6 +52,27 @@ def quality(env_id: str, seeds: range, deterministic: bool = False) -> dict[str,
     }
 
 
+def protocol_demonstrations(env_id: str, sets: int) -> None:
+    """Print the task's count of paper-scale demonstrations in ``sets`` sets, and each one that
+    fails or touches a wall."""
+    env = gym.make(env_id)
+    teacher = make_teacher(env)
+    count = 0
+    for set_index in range(sets):
+        for seed in demonstration_seeds(env_id, set_index, PAPER_SCALE.demonstrations[env_id]):
+            episode = run_episode(env, teacher, seed=seed, deterministic=False)
+            touched = sum(bool(info["collision"]) for info in episode.infos[1:])
+            success = bool(episode.infos[-1]["is_success"])
+            count += 1
+            if touched or not success:
+                print(
+                    f"  {env_id} set {set_index} seed {seed}: success {success}, {len(episode)} "
+                    f"stages, {touched} in wall contact, last phase {episode.infos[-1]['phase']}"
+                )
+    env.close()
+    print(f"{env_id}: {count} demonstrations")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=40, help="episodes per task")
@@ -59,7 +84,14 @@ def main() -> None:
     )
     parser.add_argument("--deterministic", action="store_true", help="no teacher mistakes")
     parser.add_argument("--tasks", nargs="*", default=list(TASKS), help="env ids")
+    parser.add_argument(
+        "--protocol", type=int, metavar="SETS", help="the protocol's demonstrations of SETS sets"
+    )
     args = parser.parse_args()
+    if args.protocol is not None:
+        for env_id in args.tasks:
+            protocol_demonstrations(env_id, args.protocol)
+        return
     seeds = range(args.seed, args.seed + args.seeds)
     print(f"{'task':22} {'success':>8} {'clean':>8} {'contact/ep':>11} {'max':>5} {'stages':>7}")
     for env_id in args.tasks:
