@@ -7,6 +7,7 @@ the share of episodes that succeed, of those that succeed without touching a wal
 wall-contact stages per episode (mean and maximum).
 
     python scripts/teacher_quality.py [--seeds 40] [--seed 500000] [--deterministic]
+    python scripts/teacher_quality.py --max-speed 40  # the default: 20 (160 mm/s)
     python scripts/teacher_quality.py --protocol 10
 
 The default seeds are the protocol's development layouts, where the teacher is tuned.
@@ -24,12 +25,15 @@ import gymnasium as gym
 import psl_gym  # noqa: F401  (registers the envs)
 from psl_gym.agents.teachers import make_teacher
 from psl_gym.data.episodes import run_episode
+from psl_gym.envs.khepera import DEFAULT_MAX_SPEED
 from psl_gym.experiments.protocol import PAPER_SCALE, SEED_RANGES, TASKS, demonstration_seeds
 
 
-def quality(env_id: str, seeds: range, deterministic: bool = False) -> dict[str, float]:
+def quality(
+    env_id: str, seeds: range, deterministic: bool = False, max_speed: int = DEFAULT_MAX_SPEED
+) -> dict[str, float]:
     """Success rate, clean success rate and wall-contact stages of the teacher on ``seeds``."""
-    env = gym.make(env_id)
+    env = gym.make(env_id, max_speed=max_speed)
     teacher = make_teacher(env)
     successes = clean = 0
     contacts, stages = [], []
@@ -83,6 +87,7 @@ def main() -> None:
         help="the first episode's seed (default: the protocol's development layouts)",
     )
     parser.add_argument("--deterministic", action="store_true", help="no teacher mistakes")
+    parser.add_argument("--max-speed", type=int, default=DEFAULT_MAX_SPEED, help="native units")
     parser.add_argument("--tasks", nargs="*", default=list(TASKS), help="env ids")
     parser.add_argument(
         "--protocol", type=int, metavar="SETS", help="the protocol's demonstrations of SETS sets"
@@ -95,7 +100,7 @@ def main() -> None:
     seeds = range(args.seed, args.seed + args.seeds)
     print(f"{'task':22} {'success':>8} {'clean':>8} {'contact/ep':>11} {'max':>5} {'stages':>7}")
     for env_id in args.tasks:
-        q = quality(env_id, seeds, args.deterministic)
+        q = quality(env_id, seeds, args.deterministic, args.max_speed)
         print(
             f"{env_id:22} {q['success']:8.0%} {q['clean']:8.0%} {q['contact_mean']:11.1f} "
             f"{q['contact_max']:5d} {q['stages_mean']:7.0f}"

@@ -3,6 +3,7 @@
 import ast
 import inspect
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -166,6 +167,14 @@ def test_backing_away_towards_a_wall_the_teacher_first_turns_the_robot_along_the
     assert any(name.startswith("spin") for name in names[backed : names.index("stop", backed)])
     assert not teacher.slid_off and episode.infos[-1]["is_success"]
     assert not any(info["collision"] for info in episode.infos)
+
+
+def test_a_teacher_for_a_robot_faster_than_the_default_comes_with_a_warning():
+    with pytest.warns(UserWarning, match="max_speed 20"):
+        make_teacher(gym.make("KheperaLoad-v0", max_speed=40))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make_teacher(gym.make("KheperaLoad-v0", max_speed=20))
 
 
 def test_predict_takes_one_env_batched_or_not():

@@ -41,6 +41,11 @@ situation wants another:
   first turns the robot along the pile corridor. Task 2 is one lap of the loop; Task 4 is Tasks
   1 and 3 joined by Fig. 1's corridors.
 
+Speed. Its rules are set for the robot's default speed profile (``max_speed`` 20 = 160 mm/s)
+and work slower; a faster robot carries it into the walls of the 14 cm corridors, as it would a
+person (on 10 development seeds a task, recording: clean at 10 and 20 in 40 of 40 episodes, at
+40 in 22 of 40, at 127 in none), so :func:`make_teacher` warns above the default.
+
 Mistakes. With ``predict(..., deterministic=False)`` (how ``psl-gym record`` calls it) it now
 and then presses a wrong steering key while cruising along a corridor (``MISTAKE_RATE`` per
 stage, only near the middle and away from corners and stops), holds it ``MISTAKE_S`` and then
@@ -69,13 +74,14 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from psl_gym.envs.commands import COMMANDS  # the keyboard's command set: the one definition
-from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds
+from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, STAGE_DURATION_S, native_speeds
 from psl_gym.envs.world.geometry import angle_difference, circle_clear, wrap_angle
 from psl_gym.envs.world.layouts import CYLINDER_RADIUS_MM
 from psl_gym.envs.world.robot import ROBOT_RADIUS_MM, DifferentialDrive
@@ -619,6 +625,13 @@ def make_teacher(env: Any) -> Teacher:
         raise ValueError(
             f"no scripted teacher for {spec.id if spec else type(env.unwrapped).__name__}: "
             f"teachers exist for the Khepera tasks {sorted(TEACHERS)}"
+        )
+    max_speed = env.unwrapped.max_speed
+    if max_speed > DEFAULT_MAX_SPEED:
+        warnings.warn(
+            f"the scripted teacher is set for max_speed {DEFAULT_MAX_SPEED} (160 mm/s) or less; "
+            f"at {max_speed} it runs into the walls now and then (psl_gym.agents.teachers)",
+            stacklevel=2,
         )
     return TEACHERS[layout_name](env)
 
