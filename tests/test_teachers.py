@@ -169,6 +169,25 @@ def test_backing_away_towards_a_wall_the_teacher_first_turns_the_robot_along_the
     assert not any(info["collision"] for info in episode.infos)
 
 
+def test_where_every_way_is_blocked_the_teacher_waits_rather_than_deciding_forever(monkeypatch):
+    # the pose it saw says the robot passed the cylinder, the pose it expects that it faces it,
+    # and backing up would touch a wall: one decision a stage, not a loop through the steps
+    env = gym.make("KheperaUnload-v0")
+    teacher = make_teacher(env)
+    observation, _ = env.reset(seed=0)
+    for _ in range(600):  # until the teacher sees the cylinder the hand put down
+        observation, *_ = env.step(teacher.predict(observation, deterministic=True)[0])
+        if teacher.seen.unloaded is not None:
+            break
+    monkeypatch.setattr(teacher, "_passed", lambda point, off_rad=0.0: True)
+    monkeypatch.setattr(teacher, "_would_touch_wall", lambda *args: True)
+    monkeypatch.setattr(teacher, "_spin_towards", lambda *args, **kwargs: None)
+    teacher.unload_step = "push"
+    assert teacher._unload() == "stop"
+    assert teacher.unload_step == "face" and teacher.slid_off
+    env.close()
+
+
 def test_a_teacher_for_a_robot_faster_than_the_default_comes_with_a_warning():
     with pytest.warns(UserWarning, match="max_speed 20"):
         make_teacher(gym.make("KheperaLoad-v0", max_speed=40))

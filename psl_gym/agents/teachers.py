@@ -37,9 +37,9 @@ situation wants another:
   from where the hand put it (drawn per demonstration: the paper's distance, "about 10
   centimeters", was not controlled), backs away until ``BACK_AWAY_CLEAR_MM`` clear and turns
   away. Should the cylinder slide off the robot's nose and the robot pass it (``SLID_OFF_RAD``),
-  it backs up behind it, turns to it and pushes it on; where backing away would touch a wall, it
-  first turns the robot along the pile corridor. Task 2 is one lap of the loop; Task 4 is Tasks
-  1 and 3 joined by Fig. 1's corridors.
+  it backs up behind it, turns to it and pushes it on. It backs into no wall
+  (``BACK_WALL_LOOK_S``): backing away, it first turns the robot along the pile corridor.
+  Task 2 is one lap of the loop; Task 4 is Tasks 1 and 3 joined by Fig. 1's corridors.
 
 Speed. Its rules are set for the robot's default speed profile (``max_speed`` 20 = 160 mm/s)
 and work slower; a faster robot carries it into the walls of the 14 cm corridors, as it would a
@@ -120,8 +120,8 @@ SLID_OFF_RAD = math.radians(90.0)
 REPUSH_AHEAD_RAD = math.radians(60.0)  # it backs up until the cylinder is this close to ahead
 REPUSH_GAP_MM = 20.0  # and this far from the robot's edge, then turns to it again
 REPUSH_AIM_MM = 25.0  # pushing it on, it aims this far off its centre, towards the middle line
-# Backing away, where the back key would touch a wall this soon, it first turns the robot along
-# the pile corridor.
+# Where the back key would touch a wall this soon it does not back: backing up behind the
+# cylinder it turns to it from there, backing away it first turns the robot along the corridor.
 BACK_WALL_LOOK_S = 0.3
 ROBOT_PLUS_CYLINDER_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM  # centre to centre, touching
 
@@ -505,10 +505,10 @@ class Teacher:
         self.unload_step = "face"
         self.slid_off = False  # the cylinder slid off the robot's nose while it pushed
 
-    def _unload(self) -> str | None:
+    def _unload(self, again: bool = True) -> str | None:
         """Turn to the unloaded cylinder, push it, back away; None once backed away. Should the
         cylinder slide off the robot's nose and the robot pass it, back up behind it, turn to it
-        and push it on."""
+        and push it on. (``again``: this stage may still move on to turning to it.)"""
         cylinder, start = self.seen.unloaded, self.base.world.hands.unload_point
         if cylinder is None:
             return "stop"
@@ -530,10 +530,11 @@ class Teacher:
                 return self._drive("slow")  # straight along the pile corridor
         gap = math.dist(self.pose[:2], cylinder) - ROBOT_PLUS_CYLINDER_MM
         if self.unload_step == "behind":
-            if self._passed(cylinder, REPUSH_AHEAD_RAD) or gap < REPUSH_GAP_MM:
+            behind = not self._passed(cylinder, REPUSH_AHEAD_RAD) and gap >= REPUSH_GAP_MM
+            if not behind and not self._would_touch_wall("back", BACK_WALL_LOOK_S):
                 return "back"
             self.unload_step = "face"
-            return self._unload()
+            return self._unload(again=False) if again else "stop"
         if self.unload_step == "back" and gap < BACK_AWAY_CLEAR_MM:
             if self._would_touch_wall("back", BACK_WALL_LOOK_S):  # straighten up first
                 spin = self._spin_towards(self.pile.heading())
