@@ -169,9 +169,9 @@ def test_backing_away_towards_a_wall_the_teacher_first_turns_the_robot_along_the
     assert not any(info["collision"] for info in episode.infos)
 
 
-def test_where_every_way_is_blocked_the_teacher_waits_rather_than_deciding_forever(monkeypatch):
-    # the pose it saw says the robot passed the cylinder, the pose it expects that it faces it,
-    # and backing up would touch a wall: one decision a stage, not a loop through the steps
+def test_past_the_cylinder_with_a_wall_behind_the_teacher_turns_along_the_corridor_and_backs():
+    # the view it has says the robot passed the cylinder, and backing would bring it near a
+    # wall: it turns the robot along the pile corridor, then backs on along it
     env = gym.make("KheperaUnload-v0")
     teacher = make_teacher(env)
     observation, _ = env.reset(seed=0)
@@ -179,12 +179,13 @@ def test_where_every_way_is_blocked_the_teacher_waits_rather_than_deciding_forev
         observation, *_ = env.step(teacher.predict(observation, deterministic=True)[0])
         if teacher.seen.unloaded is not None:
             break
-    monkeypatch.setattr(teacher, "_passed", lambda point, off_rad=0.0: True)
-    monkeypatch.setattr(teacher, "_would_touch_wall", lambda *args: True)
-    monkeypatch.setattr(teacher, "_spin_towards", lambda *args, **kwargs: None)
+    teacher._passed = lambda point, off_rad=0.0: True
+    teacher._would_touch_wall = lambda *args: True
     teacher.unload_step = "push"
-    assert teacher._unload() == "stop"
-    assert teacher.unload_step == "face" and teacher.slid_off
+    assert teacher._unload().startswith("spin")  # not yet along the corridor
+    assert teacher.unload_step == "behind" and teacher.slid_off
+    teacher._spin_towards = lambda *args, **kwargs: None  # now it is
+    assert teacher._unload() == "back"
     env.close()
 
 

@@ -37,8 +37,9 @@ situation wants another:
   from where the hand put it (drawn per demonstration: the paper's distance, "about 10
   centimeters", was not controlled), backs away until ``BACK_AWAY_CLEAR_MM`` clear and turns
   away. Should the cylinder slide off the robot's nose and the robot pass it (``SLID_OFF_RAD``),
-  it backs up behind it, turns to it and pushes it on. It backs into no wall
-  (``BACK_WALL_LOOK_S``): backing away, it first turns the robot along the pile corridor.
+  it backs up behind it, turns to it and pushes it on (``REPUSH_EXTRA_MM`` further, to be sure).
+  Where backing would touch a wall (``BACK_WALL_LOOK_S``), it first turns the robot along the
+  pile corridor.
   Task 2 is one lap of the loop; Task 4 is Tasks 1 and 3 joined by Fig. 1's corridors.
 
 Speed. Its rules are set for the robot's default speed profile (``max_speed`` 20 = 160 mm/s)
@@ -117,11 +118,13 @@ BACK_AWAY_CLEAR_MM = 65.0  # robot edge to cylinder edge before turning away (th
 # wall the hand put it beside) and the robot is passing it; it turns to it again and pushes it on
 # where it lies.
 SLID_OFF_RAD = math.radians(90.0)
-REPUSH_AHEAD_RAD = math.radians(60.0)  # it backs up until the cylinder is this close to ahead
-REPUSH_GAP_MM = 20.0  # and this far from the robot's edge, then turns to it again
+REPUSH_AHEAD_RAD = math.radians(60.0)  # it backs up until the cylinder is this close to ahead,
+REPUSH_GAP_MM = 20.0  # this far from the robot's edge
+REPUSH_BEHIND_MM = 20.0  # and this far ahead along the pile corridor, then turns to it again
+REPUSH_EXTRA_MM = 10.0  # having seen it slide off, it pushes it this much further to be sure
 REPUSH_AIM_MM = 25.0  # pushing it on, it aims this far off its centre, towards the middle line
-# Where the back key would touch a wall this soon it does not back: backing up behind the
-# cylinder it turns to it from there, backing away it first turns the robot along the corridor.
+# Where the back key would touch a wall this soon, it first turns the robot along the pile
+# corridor (then backs on along it).
 BACK_WALL_LOOK_S = 0.3
 ROBOT_PLUS_CYLINDER_MM = ROBOT_RADIUS_MM + CYLINDER_RADIUS_MM  # centre to centre, touching
 
@@ -505,10 +508,10 @@ class Teacher:
         self.unload_step = "face"
         self.slid_off = False  # the cylinder slid off the robot's nose while it pushed
 
-    def _unload(self, again: bool = True) -> str | None:
+    def _unload(self) -> str | None:
         """Turn to the unloaded cylinder, push it, back away; None once backed away. Should the
         cylinder slide off the robot's nose and the robot pass it, back up behind it, turn to it
-        and push it on. (``again``: this stage may still move on to turning to it.)"""
+        and push it on."""
         cylinder, start = self.seen.unloaded, self.base.world.hands.unload_point
         if cylinder is None:
             return "stop"
@@ -520,7 +523,8 @@ class Teacher:
                 return spin
             self.unload_step, self.path = "push", self.pile
         if self.unload_step == "push":
-            if math.dist(cylinder, start) >= self.push_mm:
+            extra = REPUSH_EXTRA_MM if self.slid_off else 0.0
+            if math.dist(cylinder, start) >= self.push_mm + extra:
                 self.unload_step = "back"
             elif self._passed(cylinder):
                 self.unload_step, self.slid_off = "behind", True
@@ -530,19 +534,26 @@ class Teacher:
                 return self._drive("slow")  # straight along the pile corridor
         gap = math.dist(self.pose[:2], cylinder) - ROBOT_PLUS_CYLINDER_MM
         if self.unload_step == "behind":
-            behind = not self._passed(cylinder, REPUSH_AHEAD_RAD) and gap >= REPUSH_GAP_MM
-            if not behind and not self._would_touch_wall("back", BACK_WALL_LOOK_S):
-                return "back"
-            self.unload_step = "face"
-            return self._unload(again=False) if again else "stop"
+            behind = (
+                _ahead_mm(self.pose, cylinder, self.pile.heading()) >= REPUSH_BEHIND_MM
+                and not self._passed(cylinder, REPUSH_AHEAD_RAD)
+                and gap >= REPUSH_GAP_MM
+            )
+            if not behind:
+                return self._straighten_to_back() or "back"
+            self.unload_step = "face"  # behind it (so not past it): face, then push
+            return self._unload()
         if self.unload_step == "back" and gap < BACK_AWAY_CLEAR_MM:
-            if self._would_touch_wall("back", BACK_WALL_LOOK_S):  # straighten up first
-                spin = self._spin_towards(self.pile.heading())
-                if spin is not None:
-                    return spin
-            return "back"
+            return self._straighten_to_back() or "back"
         self.unload_step = "done"
         return None
+
+    def _straighten_to_back(self) -> str | None:
+        """Where the back key would touch a wall, the spin that first turns the robot along the
+        pile corridor; None where backing is clear or the robot is turned so."""
+        if not self._would_touch_wall("back", BACK_WALL_LOOK_S):
+            return None
+        return self._spin_towards(self.pile.heading())
 
 
 class LoadTeacher(Teacher):
