@@ -9,7 +9,8 @@ action event) pair ever lasted, and which actions ended those runs where the obs
 the same. Acting (a pair whose runs no action ended: the nearest one of the same action whose
 were, by level steps), once the present pair has lasted longer than that (``QUANTILE`` of the
 demonstrated runs instead of the longest, if set), it takes the action that most often ended
-them. The probe patches ``PSLAgent.fit`` and ``PSLAgent.act``; run it with ``--workers 1`` (the
+them and holds it for the median number of stages the demonstrations held it (``HOLD=0``: one
+stage). The probe patches ``PSLAgent.fit`` and ``PSLAgent.act``; run it with ``--workers 1`` (the
 patches live in this process), and ``BASELINE=1`` for the same run unpatched:
 
     python3 scripts/run_length_dev.py --sets 4 --rollouts 20 --workers 1
@@ -18,6 +19,7 @@ patches live in this process), and ``BASELINE=1`` for the same run unpatched:
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import runpy
 import sys
@@ -95,16 +97,7 @@ probe = {"pair": None, "run": 0, "overrides": 0, "hold": None, "left": 0}  # one
 
 def with_action(memory, action):  # noqa: ANN001, ANN201
     """``memory`` with its last action replaced."""
-    history = (*memory.history[:-1], action)
-    return psl_agent.EnvMemory(
-        history,
-        action,
-        memory.no_match,
-        memory.levels,
-        memory.familiarity,
-        memory.unmatched,
-        memory.needs_help,
-    )
+    return dataclasses.replace(memory, history=(*memory.history[:-1], action), last_action=action)
 
 
 def act(self, memory, observation, levels=None):  # noqa: ANN001, ANN201

@@ -29,6 +29,12 @@ from psl_gym.envs.khepera import DEFAULT_MAX_SPEED
 from psl_gym.experiments.protocol import PAPER_SCALE, SEED_RANGES, TASKS, demonstration_seeds
 
 
+def outcome(episode) -> tuple[bool, int]:  # noqa: ANN001
+    """Whether the episode succeeded, and its stages in wall contact."""
+    touched = sum(bool(info["collision"]) for info in episode.infos[1:])
+    return bool(episode.infos[-1]["is_success"]), touched
+
+
 def quality(
     env_id: str, seeds: range, deterministic: bool = False, max_speed: int = DEFAULT_MAX_SPEED
 ) -> dict[str, float]:
@@ -39,8 +45,7 @@ def quality(
     contacts, stages = [], []
     for seed in seeds:
         episode = run_episode(env, teacher, seed=seed, deterministic=deterministic)
-        touched = sum(bool(info["collision"]) for info in episode.infos[1:])
-        success = bool(episode.infos[-1]["is_success"])
+        success, touched = outcome(episode)
         successes += success
         clean += success and touched == 0
         contacts.append(touched)
@@ -65,8 +70,7 @@ def protocol_demonstrations(env_id: str, sets: int) -> None:
     for set_index in range(sets):
         for seed in demonstration_seeds(env_id, set_index, PAPER_SCALE.demonstrations[env_id]):
             episode = run_episode(env, teacher, seed=seed, deterministic=False)
-            touched = sum(bool(info["collision"]) for info in episode.infos[1:])
-            success = bool(episode.infos[-1]["is_success"])
+            success, touched = outcome(episode)
             count += 1
             if touched or not success:
                 print(
