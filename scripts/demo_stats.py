@@ -1,6 +1,8 @@
 """What a demonstration set shows PSL: its observation events, how often the teacher's key
 changed with nothing new in the observation for the half second before, and what the forward
-sensors read where the teacher began a turn and where it first stopped.
+sensors read where the teacher began a turn and where it first stopped; and how much the view
+tells about the key: the share of stages whose action is the most common one overall, the most
+common one for the stage's observation event, and for that event and the action before.
 
 The teacher steers on the pose it sees from above; a key change that follows 0.5 s of an
 unchanged observation event (longer than its 0.2-0.4 s reaction time) has no cause PSL can see.
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections import Counter, defaultdict
 
 import numpy as np
 
@@ -42,6 +45,15 @@ def turn_starts(headings_rad: np.ndarray) -> list[int]:
     return sorted(starts)
 
 
+def majority_share(pairs: list[tuple]) -> float:
+    """The share of ``(condition, action)`` pairs whose action is its condition's most common."""
+    by_condition: defaultdict[object, Counter] = defaultdict(Counter)
+    for condition, action in pairs:
+        by_condition[condition][action] += 1
+    hits = sum(counts.most_common(1)[0][1] for counts in by_condition.values())
+    return round(hits / max(len(pairs), 1), 3)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", type=int, default=0)
@@ -55,6 +67,7 @@ def main() -> None:
         sequences = demonstration_events(demos, EventEncoder())
         observations, actions, changes, unseen, stages = set(), set(), 0, 0, 0
         all_far = turns = turns_seen = stops = stops_seen = 0
+        by_nothing, by_view, by_view_and_key = [], [], []
         for episode, sequence in zip(demos.episodes, sequences, strict=True):
             seen, sent = sequence[0::2], sequence[1::2]
             all_far += sum(not any(view) for view in seen[1:])
@@ -71,6 +84,10 @@ def main() -> None:
             observations.update(seen)
             actions.update(sent)
             stages += len(sent)
+            for k, action in enumerate(sent):  # action k is taken after seeing view k
+                by_nothing.append(((), action))
+                by_view.append((seen[k], action))
+                by_view_and_key.append(((seen[k], sent[k - 1] if k else None), action))
             for k in range(1, len(sent)):
                 if sent[k] != sent[k - 1]:
                     changes += 1
@@ -90,6 +107,9 @@ def main() -> None:
                     "turns_begun_with_a_forward_sensor_above_far": turns_seen,
                     "first_stops": stops,
                     "first_stops_with_a_forward_sensor_above_far": stops_seen,
+                    "key_is_the_most_common": majority_share(by_nothing),
+                    "key_is_the_most_common_for_the_view": majority_share(by_view),
+                    "for_the_view_and_the_key_before": majority_share(by_view_and_key),
                 }
             )
         )
