@@ -181,6 +181,20 @@ def test_wheel_noise_changes_the_path_but_stays_seeded():
     assert final_pose(wheel_noise=0.2) != final_pose()
 
 
+def test_wheel_noise_never_turns_a_wheel_backwards():
+    # at wheel_noise 0.9 a slip of 1 + 0.9 N(0, 1) would fall below 0 in 13 % of the draws
+    env = gym.make("KheperaCorridor-v0", wheel_noise=0.9)
+    env.reset(seed=3)
+    drive = env.unwrapped.world.drive
+    slips = []
+    for _ in range(100):
+        env.step(np.array([1.0, 1.0], dtype=np.float32))
+        slips += drive.slip
+    env.close()
+    assert min(slips) == 0.0  # some wheels slipped to a standstill ...
+    assert all(slip >= 0.0 for slip in slips)  # ... and none turned backwards
+
+
 # --- the tasks, driven by a small scripted sequence on privileged state ------------------------
 
 

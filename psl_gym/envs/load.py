@@ -81,7 +81,7 @@ class KheperaLoadEnv(KheperaEnv):
     ``render_mode`` (None, "human", "rgb_array"), ``max_speed`` (native units, default 20 =
     160 mm/s), ``vary_layout`` (default True), ``ir_noise`` (half-width of the uniform relative IR
     noise, default 0.1), ``wheel_noise`` (relative std of each wheel's ground speed per 0.1 s,
-    default 0).
+    default 0; a slipping wheel slows at most to a standstill, never turns backwards).
 
     ## Example
     >>> import gymnasium as gym

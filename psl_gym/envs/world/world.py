@@ -192,7 +192,9 @@ class World:
 
     def _physics(self, dt_s: float) -> None:
         if self.wheel_noise > 0.0:  # a new slip per chunk (<= 0.1 s)
-            self.drive.set_slip(*(1.0 + self.wheel_noise * self.rng.standard_normal(2)))
+            # a wheel that slips loses ground speed down to a standstill, it never turns back
+            slip = np.maximum(0.0, 1.0 + self.wheel_noise * self.rng.standard_normal(2))
+            self.drive.set_slip(*slip.tolist())
         forward, turn = self.drive.advance(dt_s)  # mean motion over the chunk
         substeps = max(
             1,
