@@ -3,8 +3,10 @@ and what the robot was doing when each contact began.
 
 A contact begins at a stage in wall contact after one without. It is "near a corner" when the
 robot's centre is within ``--corner-mm`` of a corner of the corridors' middle line (the
-layout's turn points), and the command of that stage is "straight" (equal wheel speeds),
-"arc" (both forward, unequal), "spin" (opposite signs), "back" or "stop". Trained agents learn
+layout's turn points: the loop's corners in Task 2, the route's in Task 4; Tasks 1 and 3 list
+none, so their contacts all count as "straight"), and the command of that stage is "straight"
+(equal wheel speeds), "arc" (unequal, neither backwards: a steering key), "spin" (opposite
+signs), "back" or "stop". Trained agents learn
 from each set's demonstrations and play as in the benchmark (a stuck robot ends the rollout).
 Development layouts by default; ``--layouts test`` only for final figures.
 
@@ -34,6 +36,7 @@ def command_kind(left: int, right: int) -> str:
 
 
 def main() -> None:
+    """Per rollout its contact count, then one JSON summary (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("env_id", nargs="?", default="KheperaCorridor-v0")
     parser.add_argument("--agent", default="psl")

@@ -2,7 +2,9 @@
 changed with nothing new in the observation for the half second before, and what the forward
 sensors read where the teacher began a turn and where it first stopped; and how much the view
 tells about the key: the share of stages whose action is the most common one overall, the most
-common one for the stage's observation event, and for that event and the action before.
+common one for the stage's observation event, for that event and the action before, and (what
+the teacher steers by, read from the true pose) for the robot's heading off the corridor's axis
+in 3-degree bins.
 
 The teacher steers on the pose it sees from above; a key change that follows 0.5 s of an
 unchanged observation event (longer than its 0.2-0.4 s reaction time) has no cause PSL can see.
@@ -29,6 +31,7 @@ from psl_gym.experiments import benchmark, protocol
 UNCHANGED_STAGES = 5  # 0.5 s at 10 Hz
 FORWARD_SENSORS = slice(1, 5)  # the 45-degree and the two front sensors
 TURNING_RAD = 0.002  # per stage: less is standing or driving straight
+HEADING_BIN_RAD = math.radians(3.0)  # the true heading off the nearest quarter turn, binned
 
 
 def turn_starts(headings_rad: np.ndarray) -> list[int]:
@@ -55,6 +58,7 @@ def majority_share(pairs: list[tuple]) -> float:
 
 
 def main() -> None:
+    """One JSON line per task (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", type=int, default=0)
     parser.add_argument("--tasks", nargs="+", default=list(protocol.TASKS[:3]))
@@ -67,7 +71,7 @@ def main() -> None:
         sequences = demonstration_events(demos, EventEncoder())
         observations, actions, changes, unseen, stages = set(), set(), 0, 0, 0
         all_far = turns = turns_seen = stops = stops_seen = 0
-        by_nothing, by_view, by_view_and_key = [], [], []
+        by_nothing, by_view, by_view_and_key, by_heading = [], [], [], []
         for episode, sequence in zip(demos.episodes, sequences, strict=True):
             seen, sent = sequence[0::2], sequence[1::2]
             all_far += sum(not any(view) for view in seen[1:])
@@ -88,6 +92,8 @@ def main() -> None:
                 by_nothing.append(((), action))
                 by_view.append((seen[k], action))
                 by_view_and_key.append(((seen[k], sent[k - 1] if k else None), action))
+                off_axis = (headings[k] + math.pi / 4) % (math.pi / 2) - math.pi / 4
+                by_heading.append((round(off_axis / HEADING_BIN_RAD), action))
             for k in range(1, len(sent)):
                 if sent[k] != sent[k - 1]:
                     changes += 1
@@ -110,6 +116,7 @@ def main() -> None:
                     "key_is_the_most_common": majority_share(by_nothing),
                     "key_is_the_most_common_for_the_view": majority_share(by_view),
                     "for_the_view_and_the_key_before": majority_share(by_view_and_key),
+                    "for_the_true_heading": majority_share(by_heading),
                 }
             )
         )

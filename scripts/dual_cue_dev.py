@@ -29,11 +29,17 @@ sys.path.insert(0, str(Path(__file__).parent))
 import heading_cue_dev  # noqa: E402
 
 from psl_gym.agents.encoding import EventEncoder  # noqa: E402
-from psl_gym.agents.psl_agent import EnvMemory, PSLAgent, batched_predict  # noqa: E402
+from psl_gym.agents.psl_agent import (  # noqa: E402
+    EPISODE_START,
+    EnvMemory,
+    PSLAgent,
+    batched_predict,
+)
 from psl_gym.experiments import benchmark  # noqa: E402
 from psl_gym.experiments.training import fit_psl  # noqa: E402
 
 RULE = os.environ.get("RULE", "deeper")
+RULES = ("deeper", "matched", "longer")
 
 
 @dataclass(frozen=True)
@@ -46,6 +52,8 @@ class CueEncoder(EventEncoder):
 
 @dataclass(frozen=True)
 class DualMemory:
+    """Both libraries' memories (each history holds the actions taken) and the cue's state."""
+
     plain: EnvMemory = EnvMemory()
     cued: EnvMemory = EnvMemory()
     cue: Any = None  # a HeadingCue, made at the episode's first stage
@@ -70,14 +78,16 @@ class DualAgent:
     def act(self, memory: DualMemory, observation: Any) -> tuple[tuple[int, int], DualMemory]:
         cue = memory.cue or heading_cue_dev.HeadingCue()
         levels = self.plain.encoder.observation_event(observation, memory.plain.levels)
+        cued_levels = (*levels, cue.reading)
         plain_action, plain = self.plain.act(memory.plain, observation, levels)
-        cued_action, cued = self.cued.act(memory.cued, observation, (*levels, cue.reading))
+        cued_action, cued = self.cued.act(memory.cued, observation, cued_levels)
         cued_matched = cued.no_match == memory.cued.no_match
         plain_matched = plain.no_match == memory.plain.no_match
         take_cued = cued_matched
         if cued_matched and plain_matched and RULE != "matched":
-            cued_depth = self.cued.library.match(cued.history[:-1])[1]
-            plain_depth = self.plain.library.match(plain.history[:-1])[1]
+            # matched without a fallback: each predicted from its history with the view seen
+            cued_depth = _depth(self.cued, memory.cued, cued_levels)
+            plain_depth = _depth(self.plain, memory.plain, levels)
             take_cued = cued_depth > plain_depth if RULE == "longer" else cued_depth >= plain_depth
         action = cued_action if take_cued else plain_action
         self.stages += 1
@@ -93,11 +103,22 @@ class DualAgent:
         )
 
 
-def train(demos: Any, **options: Any) -> DualAgent:
-    return DualAgent(fit_psl(demos, **options), fit_psl(demos, encoder=CueEncoder(), **options))
+def _depth(agent: PSLAgent, memory: EnvMemory, levels: tuple[int, ...]) -> int:
+    """How long a body ``agent``'s library predicted from, ``levels`` seen after ``memory``."""
+    history = (*(memory.history or (EPISODE_START,)), levels)[-agent._history_cap :]
+    return agent.library.match(history)[1]
+
+
+def train(demos: Any, encoder: dict[str, float] | None = None, **options: Any) -> DualAgent:
+    """The benchmark's ``psl`` trainer for the probe: both libraries, ``encoder``'s fields each."""
+    fields = encoder or {}
+    plain = fit_psl(demos, encoder=EventEncoder(**fields), **options)
+    return DualAgent(plain, fit_psl(demos, encoder=CueEncoder(**fields), **options))
 
 
 if __name__ == "__main__":
+    if RULE not in RULES:
+        raise SystemExit(f"RULE must be one of {RULES}, got {RULE!r}")
     if not os.environ.get("BASELINE"):
         benchmark.TRAINED_AGENTS["psl"] = train
     sys.argv = ["psl_dev.py", *sys.argv[1:]]

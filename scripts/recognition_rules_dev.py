@@ -22,14 +22,18 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from psl_gym.agents.contexts import ContextAgent
 from psl_gym.agents.psl_agent import demonstration_events
 from psl_gym.data.datasets import Demonstrations
+from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import fit_contexts, stage_sub_tasks
+
+SKIP_STAGES = round(2.0 / STAGE_DURATION_S)  # Tasks 1-3 are scored after their first 2 s
 
 
 def causal(agent: ContextAgent, sequence: Sequence, evidence: str, switch_cost: float) -> list:
@@ -49,7 +53,7 @@ def opening(agent: ContextAgent, factor: float) -> Callable[[Sequence], list]:
     """``agent.recognize`` with ``surprise`` = ``factor`` while the first context is active."""
     step = agent.step
 
-    def opened(memory, observation):
+    def opened(memory: Any, observation: Any) -> Any:
         if len(memory.upper) > 2:  # (start marker, first context): still the first
             return step(memory, observation)
         surprise, agent.surprise = agent.surprise, factor
@@ -69,6 +73,7 @@ def opening(agent: ContextAgent, factor: float) -> Callable[[Sequence], list]:
 
 
 def accuracy(agent: ContextAgent, demos: Demonstrations, label: Callable, skip: int) -> float:
+    """The share of scored stages whose label is the phases' sub-task (NaN: none scored)."""
     tasks = [context.env_ids[0] for context in agent.agents]
     right = total = 0
     sequences = demonstration_events(demos, agent.encoder)
@@ -80,15 +85,18 @@ def accuracy(agent: ContextAgent, demos: Demonstrations, label: Callable, skip: 
         for got, task in zip(labels[skip:], truth[skip:], strict=False):
             if task is not None:
                 right, total = right + (tasks[got] == task), total + 1
-    return right / total
+    return right / total if total else float("nan")
 
 
 def main() -> None:
+    """One JSON line per set and task, then one per rule (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sets", type=int, default=4)
     parser.add_argument("--held-out", type=int, default=4, help="demonstrations per task")
     parser.add_argument("--layouts", choices=("development", "test"), default="development")
     args = parser.parse_args()
+    if args.sets < 1 or args.held_out < 1:
+        parser.error("--sets and --held-out must be at least 1")
     scores: dict[tuple[str, str], list[float]] = {}
     for set_index in range(args.sets):
         seeds = [
@@ -107,7 +115,7 @@ def main() -> None:
         for task in (*protocol.TASKS[:3], protocol.DELIVERY):
             layouts = protocol.layout_seeds(task, set_index, args.held_out, kind=args.layouts)
             held = benchmark.demonstrations([(task, tuple(layouts))])
-            skip = 0 if task == protocol.DELIVERY else 20  # 2 s of stages
+            skip = 0 if task == protocol.DELIVERY else SKIP_STAGES
             row = {name: accuracy(agent, held, rule, skip) for name, rule in rules.items()}
             for name, value in row.items():
                 scores.setdefault((task, name), []).append(value)
