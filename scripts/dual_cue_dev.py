@@ -1,6 +1,7 @@
 """A development probe, not the agent's rule: two PSL libraries, one on the plain events and one
 whose observation events carry the distance driven since the last turn (``heading_cue_dev.py``'s
-``CUE=travel``), measured as `psl_dev.py` measures (its arguments pass through).
+``CUE=travel``; ``CUE=heading`` for its heading cue), measured as `psl_dev.py` measures (its
+arguments pass through).
 
 The distance cue doubled Task 3 but split every view of Task 1's approach and Task 2's laps,
 so PSL met combinations no demonstration had. Here the plain library keeps those views whole:
