@@ -4,6 +4,7 @@ import json
 import math
 import os
 import socket
+import sys
 
 import pytest
 from hypothesis import given
@@ -70,6 +71,9 @@ def test_task_4_learns_from_every_sub_task_and_one_demonstration_of_its_own():
     [
         ({"env_ids": ["CartPole-v1"]}, "not a benchmark task"),
         ({"agents": ["nobody"]}, "unknown agent"),
+        ({"agents": ["no_such_module_of_psl_gym:train"]}, "cannot import"),
+        ({"agents": ["json:no_such_trainer"]}, "has no function 'no_such_trainer'"),
+        ({"agents": ["json:__doc__"]}, "has no function"),
         ({"sets": 0}, "--sets must be from 1"),
         ({"rollouts": 100_000}, "--rollouts must be from 1"),
         ({"seed": -1}, "run's seed"),
@@ -220,6 +224,43 @@ def test_an_interrupt_before_any_set_finished_still_writes_a_consistent_partial_
     assert summary["partial"] and summary["jobs_done"] == 0 and summary["results"] == []
     assert summary["terminated"] == (interrupt is Terminated)
     assert (out / "benchmark.png").stat().st_size > 0
+
+
+FORWARD_TRAINER = """
+import numpy as np
+
+seen = []
+
+
+class Forward:
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        return np.ones(np.shape(observation)[:-1] + (2,), dtype=np.float32) * 0.5, state
+
+
+def train(demos, **options):
+    seen.append((len(demos.episodes), sorted(options)))
+    return Forward()
+"""
+
+
+def test_a_trainer_of_your_own_learns_from_each_set_and_is_measured_as_any_agent(
+    tmp_path, monkeypatch
+):
+    """``MODULE:FUNCTION`` from the working directory: trained on each set's demonstrations."""
+    (tmp_path / "my_forward_learner.py").write_text(FORWARD_TRAINER)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    monkeypatch.delitem(sys.modules, "my_forward_learner", raising=False)
+    agent = "my_forward_learner:train"
+    jobs = bench.plan([protocol.LOAD], [agent], sets=2, rollouts=1)
+    assert [job.set_index for job in jobs] == [0, 1] and all(j.demonstration_seeds for j in jobs)
+    summary, results = bench.benchmark([protocol.LOAD], [agent], sets=2, rollouts=1, workers=1)
+    (row,) = summary["results"]
+    assert row["agent"] == agent and row["rollouts"] == 2 and row["sets"] == 2
+    assert row["success_rate"] == 0  # it drives straight into the cylinder and on
+    paper_scale = protocol.PAPER_SCALE.demonstrations[protocol.LOAD]
+    assert sys.modules["my_forward_learner"].seen == [(paper_scale, [])] * 2
+    assert all(result.training["episodes"] == paper_scale for result in results)
 
 
 def test_an_agent_file_is_evaluated_as_it_is_on_set_0s_layouts(tmp_path):

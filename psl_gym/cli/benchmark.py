@@ -4,9 +4,10 @@ independent demonstration sets, with 95 % intervals.
 ``psl-gym benchmark KheperaLoad-v0 KheperaUnload-v0 --agent psl --sets 10 --rollouts 40``
 records each set's teacher demonstrations (Task 4: Tasks 1-3's and one of its own), trains the
 agent on them and plays the set's test layouts; ``--agent teacher`` plays every set's layouts,
-an agent file set 0's (as it is: ``--sets`` ignored). Rollouts and training run in
-``--workers`` processes (default: every core), or as Ray tasks with ``--ray [ADDRESS]``. The
-protocol: ``docs/benchmark.md``.
+an agent file set 0's (as it is: ``--sets`` ignored); ``--agent MODULE:FUNCTION`` trains a
+learner of your own on each set (``FUNCTION(demonstrations) -> policy``). Rollouts and
+training run in ``--workers`` processes (default: every core), or as Ray tasks with ``--ray
+[ADDRESS]``. The protocol: ``docs/benchmark.md``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         required=True,
         metavar="AGENT",
         help="teacher, psl, psl-repeat, psl-stop, psl-nearest, bc, psl-contexts, "
-        "psl-contexts-repeat, or an agent file (repeatable)",
+        "psl-contexts-repeat, MODULE:FUNCTION (a trainer of your own: FUNCTION(demonstrations) "
+        "-> policy, see docs/benchmark.md), or an agent file (repeatable)",
     )
     parser.add_argument(
         "--sets", type=int, default=BENCHMARK_SETS, help="demonstration sets per task"

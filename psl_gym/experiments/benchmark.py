@@ -14,8 +14,11 @@ executor or the number of workers; results are pooled over sets, never picked.
 from __future__ import annotations
 
 import functools
+import importlib
 import math
 import os
+import re
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -103,12 +106,43 @@ TRAINED_AGENTS: dict[str, Callable[..., Any]] = {
 }
 
 
+# Your own learner: MODULE:FUNCTION, e.g. "mylearner:train" or "my.package.learners:fit".
+TRAINER_SPEC = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
+
+
+def trainer_of(agent: str) -> Callable[..., Any] | None:
+    """The function that trains ``agent`` on one set's demonstrations, ``trainer(demos,
+    **options) -> policy`` (anything with SB3's ``predict``): a built-in agent's, or for
+    ``MODULE:FUNCTION`` that function (your own learner, imported from the working directory or
+    the installed packages); None for the teacher and agent files. ``InputError`` for a module
+    that does not import or a function it does not have."""
+    if agent in TRAINED_AGENTS:
+        return TRAINED_AGENTS[agent]
+    if agent == TEACHER or os.path.isfile(agent) or not TRAINER_SPEC.fullmatch(agent):
+        return None
+    module_name, _, function_name = agent.partition(":")
+    if "" not in sys.path and os.getcwd() not in sys.path:  # as ``python -m`` would find it
+        sys.path.insert(0, os.getcwd())
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise InputError(f"agent {agent!r}: cannot import {module_name!r} ({exc})") from None
+    trainer = getattr(module, function_name, None)
+    if not callable(trainer):
+        raise InputError(f"agent {agent!r}: {module_name} has no function {function_name!r}")
+    return trainer
+
+
 def check_agent(agent: str) -> str:
-    """``agent`` if it is the teacher, a trained agent's name or an existing file."""
-    if agent == TEACHER or agent in TRAINED_AGENTS or os.path.isfile(agent):
+    """``agent`` if it is the teacher, a trained agent's name, ``MODULE:FUNCTION`` (a trainer of
+    your own, :func:`trainer_of`) or an existing file."""
+    if agent == TEACHER or os.path.isfile(agent) or trainer_of(agent) is not None:
         return agent
     names = ", ".join([TEACHER, *TRAINED_AGENTS])
-    raise InputError(f"unknown agent {agent!r}: one of {names}, or an agent file")
+    raise InputError(
+        f"unknown agent {agent!r}: one of {names}, MODULE:FUNCTION (a trainer of your own), "
+        "or an agent file"
+    )
 
 
 # ------------------------------------------------------------------ jobs
@@ -211,10 +245,11 @@ def run_job(job: Job) -> JobResult:
 
 def _run_job(job: Job) -> JobResult:
     training: dict[str, Any] = {}
-    if job.agent in TRAINED_AGENTS:
+    trainer = trainer_of(job.agent)
+    if trainer is not None:
         started = time.perf_counter()
         demos = demonstrations(job.demonstration_seeds)
-        policy = TRAINED_AGENTS[job.agent](demos, **dict(job.options))
+        policy = trainer(demos, **dict(job.options))
         training = {
             "statistics": policy.statistics() if hasattr(policy, "statistics") else None,
             "episodes": len(demos.episodes),
@@ -265,19 +300,19 @@ def plan(
     jobs = []
     for agent in agents:
         check_agent(agent)
-        is_file = agent != TEACHER and agent not in TRAINED_AGENTS
+        trained = trainer_of(agent) is not None
+        is_file = agent != TEACHER and not trained
         if is_file:
             _check_agent_file(agent, env_ids)
         for env_id in env_ids:
             for set_index in range(1 if is_file else sets):  # a file: as it is, set 0's layouts
                 demo_seeds: tuple[tuple[str, tuple[int, ...]], ...] = ()
-                if agent in TRAINED_AGENTS:
+                if trained:
                     demo_seeds = tuple(
                         (task, tuple(protocol.demonstration_seeds(task, set_index, count, seed)))
                         for task, count in protocol.training_demonstrations(env_id, scale)
                     )
                 layout_seeds = protocol.layout_seeds(env_id, set_index, rollouts, seed, layouts)
-                trained = agent in TRAINED_AGENTS
                 jobs.append(
                     Job(
                         env_id,
@@ -542,5 +577,6 @@ __all__ = [
     "run_jobs",
     "summarize",
     "summary_of",
+    "trainer_of",
     "wilson_interval",
 ]
