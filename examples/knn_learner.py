@@ -1,0 +1,76 @@
+"""A learner of your own under psl-gym's benchmark: k nearest neighbours over the last 2 s of IR.
+
+From the repository's root (or with this folder's parent on ``PYTHONPATH``):
+
+    psl-gym benchmark KheperaLoad-v0 --agent examples.knn_learner:train --sets 2 --rollouts 10
+
+``train(demos)`` gets one demonstration set (``psl_gym.data.datasets.Demonstrations``) and
+returns a policy with SB3's ``predict``; the benchmark trains it on every set and plays it on
+the set's test layouts, as it does every agent (docs/benchmark.md, "Your own learner").
+
+The learner: each demonstrated stage's input is BC's (the last 20 stages of the 8 IR readings
+/ 1023, zeros before the episode's start), its label the command the teacher sent. At each
+stage the robot sends the command most common among the ``K`` demonstrated stages whose inputs
+are nearest (Euclidean), ties going to the nearest. K and the window were set before any run,
+not tuned.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from psl_gym.agents.baseline import StageFeatures
+from psl_gym.agents.bc import demonstration_arrays
+from psl_gym.envs.khepera import NUM_IR_SENSORS, normalized_action
+
+K = 5  # neighbours that vote
+
+
+class NearestNeighbours:
+    """The demonstrated inputs and commands; SB3's ``predict``, its state the recent readings."""
+
+    def __init__(self, demos: Any, features: StageFeatures | None = None) -> None:
+        self.features = features or StageFeatures()
+        inputs, self.labels, commands = demonstration_arrays(demos, self.features)
+        self.inputs = inputs.astype(np.float32)
+        self.squared = (self.inputs**2).sum(axis=1)
+        self.max_speed = demos.max_speed  # the env is driven at the demonstrations' speed
+        self.actions = np.stack([normalized_action(c, self.max_speed) for c in commands])
+        self.observation_space, self.action_space = demos.observation_space, demos.action_space
+
+    def command(self, query: np.ndarray) -> int:
+        """The voted command index for one flattened input."""
+        distances = self.squared - 2.0 * (self.inputs @ query) + float(query @ query)
+        nearest = np.argpartition(distances, min(K, len(distances) - 1))[:K]
+        nearest = nearest[np.argsort(distances[nearest], kind="stable")]
+        votes = np.bincount(self.labels[nearest])
+        return int(next(label for label in self.labels[nearest] if votes[label] == votes.max()))
+
+    def predict(
+        self,
+        observation: Any,
+        state: np.ndarray | None = None,
+        episode_start: Any = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's ``predict``, batched when ``observation`` is ``(n, 8)``; deterministic."""
+        readings = np.asarray(observation, dtype=np.float32)
+        batched = readings.ndim == 2
+        readings = readings.reshape(-1, NUM_IR_SENSORS)
+        stages = self.features.empty(len(readings)) if state is None else np.array(state)
+        if episode_start is not None:
+            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), len(stages))
+            stages[starts] = 0.0
+        stages = self.features.push(stages, readings)
+        queries = self.features.flatten(stages)
+        actions = self.actions[[self.command(query) for query in queries]]
+        return (actions if batched else actions[0]), stages
+
+
+def train(demos: Any, **options: Any) -> NearestNeighbours:
+    """The benchmark's entry point: a learner for one set's demonstrations (no options)."""
+    if options:
+        raise ValueError(f"the nearest-neighbour learner takes no options, got {sorted(options)}")
+    return NearestNeighbours(demos)

@@ -1,0 +1,58 @@
+"""The example learner of your own (``examples/knn_learner.py``): its vote, its ``predict`` and
+its place in the benchmark."""
+
+import numpy as np
+import pytest
+
+from examples import knn_learner
+from psl_gym.experiments import benchmark as bench
+from psl_gym.experiments import protocol
+
+
+def voter(inputs, labels):
+    """A learner over hand-made one-number inputs (no demonstrations needed for the vote)."""
+    learner = knn_learner.NearestNeighbours.__new__(knn_learner.NearestNeighbours)
+    learner.inputs = np.asarray(inputs, np.float32).reshape(-1, 1)
+    learner.labels = np.asarray(labels)
+    learner.squared = (learner.inputs**2).sum(axis=1)
+    return learner
+
+
+def test_the_most_common_command_of_the_five_nearest_wins():
+    learner = voter([0.0, 0.1, 0.2, 0.3, 0.4, 9.0], [0, 0, 1, 1, 1, 0])
+    assert learner.command(np.array([0.0], np.float32)) == 1  # 3 of 5, the far 0 not counted
+
+
+def test_a_tied_vote_goes_to_the_nearest():
+    learner = voter([0.0, 0.1, 0.2, 0.3, 0.4], [2, 0, 1, 0, 1])
+    assert learner.command(np.array([0.05], np.float32)) == 0  # 0 and 1 tie; 0 is nearer
+    assert learner.command(np.array([0.4], np.float32)) == 1
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return bench.demonstrations([(protocol.LOAD, (500_000, 500_001))])
+
+
+def test_it_sends_demonstrated_commands_and_batches_as_it_acts_alone(demos):
+    policy = knn_learner.train(demos)
+    observations = np.asarray(demos.episodes[0].observations[:30], np.float32)
+    alone, state = [], None
+    for index, observation in enumerate(observations):
+        action, state = policy.predict(observation, state, episode_start=np.array([index == 0]))
+        alone.append(action)
+    pair = np.stack([observations, observations[::-1]], axis=1)  # two envs, (30, 2, 8)
+    together, state = [], None
+    for index, observations_now in enumerate(pair):
+        actions, state = policy.predict(observations_now, state, np.array([index == 0] * 2))
+        together.append(actions[0])
+    assert np.array_equal(np.stack(alone), np.stack(together))
+    demonstrated = {tuple(a) for episode in demos.episodes for a in np.asarray(episode.actions)}
+    assert {tuple(a) for a in np.stack(alone)} <= demonstrated
+
+
+def test_it_is_an_agent_of_the_benchmark_and_takes_no_options(demos):
+    (job,) = bench.plan([protocol.LOAD], ["examples.knn_learner:train"], sets=1, rollouts=1)
+    assert dict(job.demonstration_seeds)[protocol.LOAD]
+    with pytest.raises(ValueError, match="no options"):
+        knn_learner.train(demos, k=3)
