@@ -74,13 +74,15 @@ def test_task_4_learns_from_every_sub_task_and_one_demonstration_of_its_own():
         ({"agents": ["no_such_module_of_psl_gym:train"]}, "cannot import"),
         ({"agents": ["json:no_such_trainer"]}, "has no function 'no_such_trainer'"),
         ({"agents": ["json:__doc__"]}, "has no function"),
+        ({"agents": ["_private:train"]}, "unknown agent"),
         ({"sets": 0}, "--sets must be from 1"),
         ({"rollouts": 100_000}, "--rollouts must be from 1"),
         ({"seed": -1}, "run's seed"),
         ({"seed": protocol.MAX_RUN_SEED + 1}, "run's seed"),
     ],
 )
-def test_bad_plans_are_clear_errors(kwargs, message):
+def test_bad_plans_are_clear_errors(kwargs, message, monkeypatch):
+    monkeypatch.setattr(sys, "path", list(sys.path))  # a trainer's import may extend it
     arguments = {"env_ids": [protocol.UNLOAD], "agents": ["teacher"], "sets": 1, "rollouts": 1}
     arguments.update(kwargs)
     env_ids, agents = arguments.pop("env_ids"), arguments.pop("agents")
@@ -261,6 +263,22 @@ def test_a_trainer_of_your_own_learns_from_each_set_and_is_measured_as_any_agent
     paper_scale = protocol.PAPER_SCALE.demonstrations[protocol.LOAD]
     assert sys.modules["my_forward_learner"].seen == [(paper_scale, [])] * 2
     assert all(result.training["episodes"] == paper_scale for result in results)
+
+
+def test_a_trainer_of_your_own_that_fails_is_a_clear_error(tmp_path, monkeypatch):
+    """Its module's own error at import, or a trainer that returns no policy, named."""
+    (tmp_path / "my_broken_learner.py").write_text("raise RuntimeError('no GPU here')\n")
+    (tmp_path / "my_empty_learner.py").write_text("def train(demos):\n    return None\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    for name in ("my_broken_learner", "my_empty_learner"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    with pytest.raises(InputError, match="RuntimeError: no GPU here"):
+        bench.plan([protocol.LOAD], ["my_broken_learner:train"], sets=1, rollouts=1)
+    assert sys.path[-1] == str(tmp_path) and sys.path[0] != str(tmp_path)  # hides no package
+    (job,) = bench.plan([protocol.LOAD], ["my_empty_learner:train"], sets=1, rollouts=1)
+    with pytest.raises(InputError, match="returned NoneType for set 0, not a policy"):
+        bench.run_job(job)
 
 
 def test_an_agent_file_is_evaluated_as_it_is_on_set_0s_layouts(tmp_path):

@@ -75,13 +75,14 @@ def format_table(summary: dict) -> str:
     def rate(value: float, interval: list[float]) -> str:
         return f"{100 * value:5.1f} % [{100 * interval[0]:4.1f}, {100 * interval[1]:5.1f}]"
 
+    width = max([14, *(len(row["agent"]) for row in summary["results"])])
     lines = [
-        f"{'task':<20} {'agent':<14} {'rollouts':>8}  {'success [95 % CI]':<24} "
+        f"{'task':<20} {'agent':<{width}} {'rollouts':>8}  {'success [95 % CI]':<24} "
         f"{'clean success [95 % CI]':<24} {'stuck':>6} {'contact/min':>11}"
     ]
     for row in summary["results"]:
         lines.append(
-            f"{row['env_id']:<20} {row['agent'][:14]:<14} {row['rollouts']:>8}  "
+            f"{row['env_id']:<20} {row['agent']:<{width}} {row['rollouts']:>8}  "
             f"{rate(row['success_rate'], row['success_ci95']):<24} "
             f"{rate(row['clean_success_rate'], row['clean_ci95']):<24} "
             f"{100 * row['stuck_rate']:5.1f}% {row['contact_per_min']:11.1f}"

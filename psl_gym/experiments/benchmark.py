@@ -106,8 +106,9 @@ TRAINED_AGENTS: dict[str, Callable[..., Any]] = {
 }
 
 
-# Your own learner: MODULE:FUNCTION, e.g. "mylearner:train" or "my.package.learners:fit".
-TRAINER_SPEC = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*")
+# Your own learner: MODULE:FUNCTION, e.g. "mylearner:train" or "my.package.learners:fit" (a
+# module name beginning with a letter: matplotlib's legend drops labels that begin with "_").
+TRAINER_SPEC = re.compile(r"[A-Za-z][\w.]*:[A-Za-z_]\w*")
 
 
 def trainer_of(agent: str) -> Callable[..., Any] | None:
@@ -121,16 +122,30 @@ def trainer_of(agent: str) -> Callable[..., Any] | None:
     if agent == TEACHER or os.path.isfile(agent) or not TRAINER_SPEC.fullmatch(agent):
         return None
     module_name, _, function_name = agent.partition(":")
-    if "" not in sys.path and os.getcwd() not in sys.path:  # as ``python -m`` would find it
-        sys.path.insert(0, os.getcwd())
     try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise InputError(f"agent {agent!r}: cannot import {module_name!r} ({exc})") from None
+        module = _import_from_working_directory(module_name)
+    except Exception as exc:  # the user's module: its own error, named
+        raise InputError(
+            f"agent {agent!r}: cannot import {module_name!r} ({type(exc).__name__}: {exc})"
+        ) from None
     trainer = getattr(module, function_name, None)
     if not callable(trainer):
         raise InputError(f"agent {agent!r}: {module_name} has no function {function_name!r}")
     return trainer
+
+
+def _import_from_working_directory(module_name: str) -> Any:
+    """The module, from the installed packages or else from the working directory. That goes at
+    the end of ``sys.path``, not at its start as ``python -m`` puts it, so that a file there
+    cannot hide a package psl-gym imports; forked workers inherit the imported module."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        top = module_name.partition(".")[0]
+        if exc.name != top or os.getcwd() in sys.path:
+            raise
+    sys.path.append(os.getcwd())
+    return importlib.import_module(module_name)
 
 
 def check_agent(agent: str) -> str:
@@ -245,11 +260,19 @@ def run_job(job: Job) -> JobResult:
 
 def _run_job(job: Job) -> JobResult:
     training: dict[str, Any] = {}
-    trainer = trainer_of(job.agent)
-    if trainer is not None:
+    if job.demonstration_seeds:  # planned as an agent that learns (``plan``)
+        trainer = trainer_of(job.agent)
+        if trainer is None:  # e.g. a file of that name on this node only
+            raise InputError(f"agent {job.agent!r} was planned as a learner but has no trainer")
         started = time.perf_counter()
         demos = demonstrations(job.demonstration_seeds)
         policy = trainer(demos, **dict(job.options))
+        if not hasattr(policy, "predict") or isinstance(policy, type):
+            raise InputError(
+                f"agent {job.agent!r} returned {type(policy).__name__} for set {job.set_index}, "
+                "not a policy with SB3's predict(observation, state, episode_start, "
+                "deterministic)"
+            )
         training = {
             "statistics": policy.statistics() if hasattr(policy, "statistics") else None,
             "episodes": len(demos.episodes),
