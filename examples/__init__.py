@@ -1,0 +1,1 @@
+"""Examples of using psl-gym; each module says how to run it."""
