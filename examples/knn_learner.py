@@ -22,9 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from psl_gym.agents.baseline import StageFeatures
-from psl_gym.agents.bc import demonstration_arrays
-from psl_gym.envs.khepera import IR_MAX_READING, NUM_IR_SENSORS, normalized_action
+from psl_gym.agents.baseline import StageFeatures, demonstration_arrays
+from psl_gym.envs.khepera import IR_MAX_READING, normalized_action
 
 K = 5  # neighbours that vote
 
@@ -68,14 +67,7 @@ class NearestNeighbours:
         deterministic: bool = False,
     ) -> tuple[np.ndarray, np.ndarray]:
         """SB3's ``predict``, batched when ``observation`` is ``(n, 8)``; deterministic."""
-        readings = np.asarray(observation, dtype=np.float32)
-        batched = readings.ndim == 2
-        readings = readings.reshape(-1, NUM_IR_SENSORS)
-        stages = self.features.empty(len(readings)) if state is None else np.array(state)
-        if episode_start is not None:
-            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), len(stages))
-            stages[starts] = 0.0
-        stages = self.features.push(stages, readings)
+        stages, batched = self.features.advance(observation, state, episode_start)
         queries = self.features.flatten(stages)
         actions = self.actions[[self.command(query) for query in queries]]
         return (actions if batched else actions[0]), stages

@@ -93,6 +93,11 @@ def test_an_episode_start_in_the_middle_forgets_the_readings_before(demos):
     assert np.array_equal(np.stack(restarted), np.stack(fresh))
 
 
+def test_a_nan_reading_is_a_clear_error(demos):
+    with pytest.raises(ValueError, match="finite"):
+        knn_learner.train(demos).predict(np.full(8, np.nan, np.float32))
+
+
 def test_it_runs_under_the_benchmark_as_any_agent():
     summary, _ = bench.benchmark(
         [protocol.LOAD], ["examples.knn_learner:train"], sets=1, rollouts=1, workers=1

@@ -135,6 +135,27 @@ class StageFeatures:
         new = np.asarray(readings, np.float32).reshape(len(stages), 1, NUM_IR_SENSORS)
         return np.concatenate([stages[:, 1:], new / IR_MAX_READING], axis=1)
 
+    def advance(
+        self, observation: Any, state: np.ndarray | None, episode_start: Any
+    ) -> tuple[np.ndarray, bool]:
+        """SB3's ``predict`` inputs to the recent readings of each env after this stage
+        ``(n, history, 8)`` (``state`` is not changed; ``episode_start`` clears an env's), and
+        whether ``observation`` was batched ``(n, 8)``. ``ValueError`` for a NaN or infinite
+        reading or a ``state`` that does not fit."""
+        readings = np.asarray(observation, dtype=np.float32)
+        batched = readings.ndim == 2
+        readings = readings.reshape(-1, NUM_IR_SENSORS)
+        if not np.all(np.isfinite(readings)):  # torch would fail on it with an obscure error
+            raise ValueError(f"IR readings must be finite, got {observation!r}")
+        count = len(readings)
+        stages = self.empty(count) if state is None else np.array(state, np.float32)
+        if stages.shape != (count, self.history, NUM_IR_SENSORS):
+            raise ValueError(f"state of shape {stages.shape} does not fit {count} envs' histories")
+        if episode_start is not None:
+            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (count,))
+            stages[starts] = 0.0
+        return self.push(stages, readings), batched
+
     def flatten(self, stages: np.ndarray) -> np.ndarray:
         return np.clip(stages.reshape(len(stages), -1), 0.0, 1.0)
 
@@ -146,6 +167,28 @@ class StageFeatures:
         )
         windows = np.lib.stride_tricks.sliding_window_view(padded, self.history, axis=0)
         return self.flatten(np.ascontiguousarray(windows.transpose(0, 2, 1)))
+
+
+def demonstration_arrays(
+    demos: Any, features: StageFeatures
+) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
+    """Inputs ``(N, features.size)``, command indices ``(N,)`` and the commands, over every
+    stage of every episode (the input at stage t sees the readings up to t)."""
+    speeds_per_episode = [
+        [native_speeds(action, speed) for action in episode.actions]
+        for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
+    ]
+    commands = sorted({pair for speeds in speeds_per_episode for pair in speeds})
+    index = {pair: i for i, pair in enumerate(commands)}
+    inputs, targets = [], []
+    for episode, speeds in zip(demos.episodes, speeds_per_episode, strict=True):
+        if not speeds:
+            continue
+        inputs.append(features.episode(np.asarray(episode.observations)[: len(speeds)]))
+        targets.append(np.array([index[pair] for pair in speeds], dtype=np.int64))
+    if not inputs:
+        raise InputError("the demonstrations have no steps to learn from")
+    return np.concatenate(inputs), np.concatenate(targets), commands
 
 
 # ------------------------------------------------------------------ the agent
@@ -195,19 +238,7 @@ class BaselineAgent:
     ) -> tuple[np.ndarray, np.ndarray]:
         """SB3's ``predict``; batched when ``observation`` is ``(n, 8)``; ``state`` carries each
         env's recent readings ``(n, history, 8)``, ``episode_start`` clears them."""
-        readings = np.asarray(observation, dtype=np.float32)
-        batched = readings.ndim == 2
-        readings = readings.reshape(-1, NUM_IR_SENSORS)
-        if not np.all(np.isfinite(readings)):  # torch would fail on it with an obscure error
-            raise ValueError(f"IR readings must be finite, got {observation!r}")
-        count = len(readings)
-        stages = self.features.empty(count) if state is None else np.array(state, np.float32)
-        if stages.shape != (count, self.features.history, NUM_IR_SENSORS):
-            raise ValueError(f"state of shape {stages.shape} does not fit {count} envs' histories")
-        if episode_start is not None:
-            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (count,))
-            stages[starts] = 0.0
-        stages = self.features.push(stages, readings)
+        stages, batched = self.features.advance(observation, state, episode_start)
         with torch_threads():
             chosen, _ = self.policy.predict(
                 self.features.flatten(stages), deterministic=deterministic

@@ -24,39 +24,17 @@ from psl_gym.agents.baseline import (
     HISTORY_STAGES,
     BaselineAgent,
     StageFeatures,
+    demonstration_arrays,
     make_policy_network,
     torch_threads,
 )
 from psl_gym.data.datasets import Demonstrations, load_demonstrations
-from psl_gym.envs.khepera import native_speeds
 from psl_gym.errors import InputError
 
 GRADIENT_STEPS = 4000
 BATCH_SIZE = 256
 LEARNING_RATE = 1e-3
 ENTROPY_WEIGHT = 1e-3  # imitation's BC default
-
-
-def demonstration_arrays(
-    demos: Any, features: StageFeatures
-) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
-    """Inputs ``(N, features.size)``, command indices ``(N,)`` and the commands, over every
-    stage of every episode (the input at stage t sees the readings up to t)."""
-    speeds_per_episode = [
-        [native_speeds(action, speed) for action in episode.actions]
-        for episode, speed in zip(demos.episodes, demos.max_speeds, strict=True)
-    ]
-    commands = sorted({pair for speeds in speeds_per_episode for pair in speeds})
-    index = {pair: i for i, pair in enumerate(commands)}
-    inputs, targets = [], []
-    for episode, speeds in zip(demos.episodes, speeds_per_episode, strict=True):
-        if not speeds:
-            continue
-        inputs.append(features.episode(np.asarray(episode.observations)[: len(speeds)]))
-        targets.append(np.array([index[pair] for pair in speeds], dtype=np.int64))
-    if not inputs:
-        raise InputError("the demonstrations have no steps to learn from")
-    return np.concatenate(inputs), np.concatenate(targets), commands
 
 
 def fit_bc(
