@@ -52,11 +52,7 @@ def main() -> None:
     kinds: Counter[str] = Counter()
     rollouts = touched = contact_stages = 0
     for job in jobs:
-        if job.agent in benchmark.TRAINED_AGENTS:
-            demos = benchmark.demonstrations(job.demonstration_seeds)
-            policy = benchmark.TRAINED_AGENTS[job.agent](demos, **dict(job.options))
-        else:
-            policy = job.agent
+        policy, _ = benchmark.job_policy(job)
         env, policy = make_env_and_policy(job.env_id, policy, {})
         try:
             for seed in job.layout_seeds:

@@ -58,8 +58,7 @@ def main() -> None:
     phases: Counter[str] = Counter()
     rollouts = successes = 0
     for job in jobs:
-        demos = benchmark.demonstrations(job.demonstration_seeds)
-        policy = benchmark.TRAINED_AGENTS[args.agent](demos, **dict(job.options))
+        policy, _ = benchmark.job_policy(job)
         env, policy = make_env_and_policy(job.env_id, policy, {})
         try:
             for seed in job.layout_seeds:

@@ -258,30 +258,37 @@ def run_job(job: Job) -> JobResult:
         return _run_job(job)
 
 
+def job_policy(job: Job) -> tuple[Any, Demonstrations | None]:
+    """The policy a job plays and the demonstrations it learned from: an agent that learns is
+    trained on the job's set (``plan`` gave it demonstration seeds); the teacher and agent files
+    are their names (None)."""
+    if not job.demonstration_seeds:
+        return job.agent, None
+    trainer = trainer_of(job.agent)
+    if trainer is None:  # e.g. a file of that name on this node only
+        raise InputError(f"agent {job.agent!r} was planned as a learner but has no trainer")
+    demos = demonstrations(job.demonstration_seeds)
+    policy = trainer(demos, **dict(job.options))
+    if not hasattr(policy, "predict") or isinstance(policy, type):
+        raise InputError(
+            f"agent {job.agent!r} returned {type(policy).__name__} for set {job.set_index}, "
+            "not a policy with SB3's predict(observation, state, episode_start, deterministic)"
+        )
+    return policy, demos
+
+
 def _run_job(job: Job) -> JobResult:
+    started = time.perf_counter()
+    policy, demos = job_policy(job)
     training: dict[str, Any] = {}
-    if job.demonstration_seeds:  # planned as an agent that learns (``plan``)
-        trainer = trainer_of(job.agent)
-        if trainer is None:  # e.g. a file of that name on this node only
-            raise InputError(f"agent {job.agent!r} was planned as a learner but has no trainer")
-        started = time.perf_counter()
-        demos = demonstrations(job.demonstration_seeds)
-        policy = trainer(demos, **dict(job.options))
-        if not hasattr(policy, "predict") or isinstance(policy, type):
-            raise InputError(
-                f"agent {job.agent!r} returned {type(policy).__name__} for set {job.set_index}, "
-                "not a policy with SB3's predict(observation, state, episode_start, "
-                "deterministic)"
-            )
+    if demos is not None:
         training = {
             "statistics": policy.statistics() if hasattr(policy, "statistics") else None,
             "episodes": len(demos.episodes),
             "demonstration_s": sum(len(e) for e in demos.episodes) * STAGE_DURATION_S,
             "seconds": time.perf_counter() - started,
         }
-        env, policy = make_env_and_policy(job.env_id, policy, {})
-    else:
-        env, policy = make_env_and_policy(job.env_id, job.agent, {})
+    env, policy = make_env_and_policy(job.env_id, policy, {})
     try:
         episodes = [play(env, policy, seed) for seed in job.layout_seeds]
     finally:
@@ -595,6 +602,7 @@ __all__ = [
     "check_agent",
     "episode_limit",
     "episodes_of",
+    "job_policy",
     "plan",
     "run_job",
     "run_jobs",
