@@ -25,6 +25,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 import stat
 import zlib
 from collections.abc import Collection, Iterator
@@ -97,19 +98,56 @@ def atomic_output(path: str | os.PathLike) -> Iterator[IO[bytes]]:
     try:
         with os.fdopen(handle, "wb") as stream:
             if old is not None:
-                os.fchmod(stream.fileno(), stat.S_IMODE(old.st_mode))
-                if (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
-                    with contextlib.suppress(OSError):  # only root may give a file away
-                        os.fchown(stream.fileno(), old.st_uid, old.st_gid)
+                _take_mode(stream.fileno(), old)
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
-        check_writable(path)  # made a symlink or folder meanwhile: leave it alone
-        os.replace(temporary, path)
+        _replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
-    _sync_folder(path.parent)
+
+
+@contextlib.contextmanager
+def atomic_update(path: str | os.PathLike) -> Iterator[Path]:
+    """The path of a copy of the existing file ``path``, to change by name (h5py opens files by
+    name); the copy replaces ``path`` as in :func:`atomic_output` only when the block ends
+    without error, so a crash in the middle of the change leaves ``path`` as it was.
+
+    Costs one copy of the file per update. Raises :class:`NotARegularFileError` as
+    :func:`atomic_output` does, and ``FileNotFoundError`` if ``path`` does not exist.
+    """
+    path = Path(path)
+    old = check_writable(path)
+    if old is None:
+        raise FileNotFoundError(f"cannot update {path}: no such file")
+    handle, temporary = _create_beside(path)
+    try:
+        with os.fdopen(handle, "wb") as stream, open(path, "rb") as source:
+            _take_mode(stream.fileno(), old)
+            shutil.copyfileobj(source, stream)
+        yield temporary
+        with open(temporary, "rb+") as stream:  # the change on disk before the rename
+            os.fsync(stream.fileno())
+        _replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def _take_mode(descriptor: int, old: os.stat_result) -> None:
+    """Give the open file the mode (and, where allowed, the owner) of the file it replaces."""
+    os.fchmod(descriptor, stat.S_IMODE(old.st_mode))
+    if (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
+        with contextlib.suppress(OSError):  # only root may give a file away
+            os.fchown(descriptor, old.st_uid, old.st_gid)
+
+
+def _replace(temporary: Path, path: Path) -> None:
+    """Rename the complete ``temporary`` over ``path``, durably."""
+    check_writable(path)  # made a symlink or folder meanwhile: leave it alone
+    os.replace(temporary, path)
+    sync_folder(path.parent)
 
 
 def _create_beside(path: Path) -> tuple[int, Path]:
@@ -123,7 +161,21 @@ def _create_beside(path: Path) -> tuple[int, Path]:
             continue
 
 
-def _sync_folder(folder: Path) -> None:
+def sync_tree(folder: str | os.PathLike) -> None:
+    """Put every file under ``folder`` and the folders themselves on disk (where the system
+    allows it), before a rename publishes them: written in place, they may still be in the
+    page cache, and a power cut after the rename would leave them empty."""
+    folder = Path(folder)
+    for path in sorted(folder.rglob("*")):
+        if path.is_file() and not path.is_symlink():
+            with contextlib.suppress(OSError), open(path, "rb") as stream:
+                os.fsync(stream.fileno())
+        elif path.is_dir() and not path.is_symlink():
+            sync_folder(path)
+    sync_folder(folder)
+
+
+def sync_folder(folder: str | os.PathLike) -> None:
     """Make a rename in ``folder`` durable (where the system allows it)."""
     with contextlib.suppress(OSError):
         descriptor = os.open(folder, os.O_RDONLY)

@@ -433,6 +433,130 @@ def test_a_partial_dataset_of_an_older_crash_says_interrupted(datasets_path, cap
     assert seeds("old-v0") == [0, 1]
 
 
+def test_an_update_replaces_the_file_only_when_it_is_whole(tmp_path):
+    path = tmp_path / "data.bin"
+    path.write_bytes(b"old")
+    path.chmod(0o640)
+    with pytest.raises(RuntimeError), fileio.atomic_update(path) as copy:
+        assert copy.read_bytes() == b"old" and copy.parent == tmp_path
+        copy.write_bytes(b"half")
+        raise RuntimeError("died in the middle")
+    assert path.read_bytes() == b"old" and sorted(os.listdir(tmp_path)) == ["data.bin"]
+    with fileio.atomic_update(path) as copy:
+        copy.write_bytes(copy.read_bytes() + b" and new")
+    assert path.read_bytes() == b"old and new" and sorted(os.listdir(tmp_path)) == ["data.bin"]
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640
+    with (
+        pytest.raises(FileNotFoundError, match="no such file"),
+        fileio.atomic_update(tmp_path / "missing"),
+    ):
+        pass
+    (tmp_path / "link").symlink_to(path)
+    with pytest.raises(NotARegularFileError), fileio.atomic_update(tmp_path / "link"):
+        pass
+
+
+def test_sigkill_in_the_middle_of_adding_an_episode_loses_nothing(datasets_path, tmp_path):
+    """The child dies (``os._exit``, as SIGKILL would end it) with the new episode half in the
+    HDF5 file: the file is as it was, and the next writer cleans up and goes on."""
+    record("killed-v0")
+    data = dataset_path("killed-v0") / "data"
+    before = (data / "main_data.hdf5").read_bytes()
+    script = textwrap.dedent(
+        """
+        import os
+        import gymnasium as gym
+        import minari.dataset._storages.hdf5_storage as hdf5_storage
+        from helpers import FAKE_ID, DriveToWall, register_fake_env
+        from psl_gym.data.datasets import DatasetWriter
+        from psl_gym.data.episodes import run_episode
+        register_fake_env()
+        write_episode = hdf5_storage._add_episode_to_group
+
+        def die_after_writing(*args, **kwargs):
+            write_episode(*args, **kwargs)
+            args[1].file.flush()  # the half-added episode is on disk
+            os._exit(9)
+
+        hdf5_storage._add_episode_to_group = die_after_writing
+        env = gym.make(FAKE_ID)
+        with DatasetWriter("killed-v0", env, append=True) as writer:
+            writer.add(run_episode(env, DriveToWall(), seed=5))
+        """
+    )
+    child = subprocess.run(
+        [sys.executable, "-c", script], env=child_env(datasets_path), cwd=tmp_path, timeout=120
+    )
+    assert child.returncode == 9
+    assert (data / "main_data.hdf5").read_bytes() == before
+    assert seeds("killed-v0") == [0, 1] and minari.load_dataset("killed-v0").total_episodes == 2
+    assert [p.name for p in data.iterdir() if p.name.endswith(".tmp")]  # the dead one's copy
+    env = gym.make(FAKE_ID)
+    with DatasetWriter("killed-v0", env, append=True) as writer:
+        writer.add(run_episode(env, DriveToWall(), seed=6))
+    assert seeds("killed-v0") == [0, 1, 6]
+    assert sorted(p.name for p in data.iterdir()) == ["main_data.hdf5", "metadata.json"]
+    dataset = minari.load_dataset("killed-v0")
+    assert dataset.total_steps == sum(len(episode) for episode in dataset)
+
+
+def test_an_add_that_failed_after_its_episode_went_in_is_undone_by_the_next(
+    datasets_path, monkeypatch
+):
+    from psl_gym.data import datasets
+
+    env = gym.make(FAKE_ID)
+    real, full = datasets._update_metadata, []
+
+    def full_disk_once(storage, metadata):
+        if full and full.pop():  # the next count fails: the disk is full
+            raise OSError(28, "No space left on device")
+        real(storage, metadata)
+
+    monkeypatch.setattr(datasets, "_update_metadata", full_disk_once)
+    with DatasetWriter("full-v0", env) as writer:
+        writer.add(run_episode(env, DriveToWall(), seed=0))
+        full.append(True)
+        with pytest.raises(OSError, match="No space"):
+            writer.add(run_episode(env, DriveToWall(), seed=1))
+        writer.add(run_episode(env, DriveToWall(), seed=2))  # the caller goes on
+    assert seeds("full-v0") == [0, 2]
+    dataset = minari.load_dataset("full-v0")
+    assert dataset.total_steps == sum(len(episode) for episode in dataset)
+
+
+def test_appending_to_a_dataset_whose_data_is_a_symlink_is_refused_before_playing(
+    datasets_path, tmp_path
+):
+    record("linked-v0")
+    data = dataset_path("linked-v0") / "data" / "main_data.hdf5"
+    elsewhere = tmp_path / "elsewhere.hdf5"
+    os.rename(data, elsewhere)
+    data.symlink_to(elsewhere)
+    with pytest.raises(NotARegularFileError, match="main_data.hdf5: is a symlink"):
+        DatasetWriter("linked-v0", gym.make(FAKE_ID), append=True)
+
+
+def test_a_new_dataset_is_on_disk_before_it_is_published(datasets_path, monkeypatch):
+    synced, renamed = [], []
+    real_fsync, real_rename = os.fsync, os.rename
+
+    def fsync(descriptor):
+        synced.append(os.readlink(f"/proc/self/fd/{descriptor}"))
+        real_fsync(descriptor)
+
+    def rename(source, target):
+        renamed.append((str(source), len(synced)))
+        real_rename(source, target)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "rename", rename)
+    record("durable-v0", episodes=1)
+    (staging, synced_before), *_ = [r for r in renamed if ".partial-" in r[0]]
+    for name in ("main_data.hdf5", "metadata.json"):
+        assert f"{staging}/data/{name}" in synced[:synced_before]
+
+
 def test_leftovers_of_a_dead_writer_are_cleaned_or_put_back(datasets_path):
     record("crash-v0")
     path = dataset_path("crash-v0")

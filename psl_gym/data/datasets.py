@@ -7,7 +7,8 @@ Writing is safe against interruption and against a second writer:
 
 - A new dataset is built in a hidden folder beside its place and renamed into place once its
   first episode is saved, so a crash never leaves a half-made dataset under its id. Each later
-  episode is added as soon as it ends: an interruption keeps every completed episode.
+  episode is added as soon as it ends, to a copy of the HDF5 file that replaces it once whole,
+  and then the metadata: an interruption, even SIGKILL, keeps every completed episode.
 - ``overwrite`` builds the whole new dataset beside the old one and swaps it in only when the
   recording is complete; an interrupted overwrite leaves the old dataset as it was, and the new
   episodes are discarded.
@@ -41,7 +42,13 @@ from psl_gym.data.metadata import DATA_FORMAT, check_dataset_metadata, read_meta
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError, InputError
-from psl_gym.fileio import check_writable, write_text_atomic
+from psl_gym.fileio import (
+    atomic_update,
+    check_writable,
+    sync_folder,
+    sync_tree,
+    write_text_atomic,
+)
 
 INCOMPLETE = "was interrupted (incomplete dataset); pass --overwrite to replace it"
 # what Minari and h5py raise for data they cannot read (a missing array, a bad chunk, ...)
@@ -140,6 +147,7 @@ class DatasetWriter:
         self.episodes = 0  # added by this writer
         self.replacing = False  # an overwrite, built in a staging folder until close()
         self._staging: Path | None = None
+        self._failed = False  # the last add raised
         self._lock = _acquire_lock(self.dataset_id, self.path)
         try:
             self._open(overwrite=overwrite, append=append)
@@ -152,8 +160,10 @@ class DatasetWriter:
         if not self.path.exists():
             return
         if append and not is_incomplete(self.path):
+            for name in ("main_data.hdf5", "metadata.json"):  # before any episode is played
+                check_writable(self.path / "data" / name)
             self.dataset = load_dataset(self.dataset_id)
-            _write_metadata_atomically(self.dataset.storage)
+            _write_atomically(self.dataset.storage)
             check_dataset_env(self.dataset, self.env)
             # The dataset's spec says how its normalized actions map to wheel speeds.
             recorded = dataset_max_speed(self.dataset)
@@ -179,10 +189,17 @@ class DatasetWriter:
             raise ValueError(f"the writer of dataset {self.dataset_id!r} is closed")
         buffer = recorder.to_buffer()
         with DeferredInterrupts():
-            if self.dataset is None:
-                self.dataset = self._create(buffer)
-            else:
-                self.dataset.update_dataset_from_buffer([buffer])
+            if self._failed:  # an add that failed after its episode went in (its metadata not)
+                _drop_unsaved_episodes(self.dataset.storage)
+                self._failed = False
+            try:
+                if self.dataset is None:
+                    self.dataset = self._create(buffer)
+                else:
+                    self.dataset.update_dataset_from_buffer([buffer])
+            except BaseException:
+                self._failed = self.dataset is not None
+                raise
             self.episodes += 1
 
     def _create(self, buffer: Any) -> Any:
@@ -218,10 +235,12 @@ class DatasetWriter:
         storage.update_episodes([buffer])
         if self.replacing:
             return MinariDataset(storage)
+        sync_tree(self._staging)
         os.rename(self._staging, self.path)  # the lock is held and the place was free
+        sync_folder(self.path.parent)
         self._staging = None
         dataset = load_dataset(self.dataset_id)
-        _write_metadata_atomically(dataset.storage)  # published: later episodes go in place
+        _write_atomically(dataset.storage)  # published: later episodes replace it whole
         return dataset
 
     def close(self, commit: bool = True) -> None:
@@ -289,6 +308,7 @@ def _beside(path: Path, kind: str) -> Path:
 
 def _swap_in(staging: Path, path: Path) -> None:
     """Put the complete dataset at ``staging`` in the place of the one at ``path``."""
+    sync_tree(staging)  # its episodes went in place, perhaps still in the page cache
     old = _beside(path, "old")
     os.rename(path, old)
     try:
@@ -296,12 +316,16 @@ def _swap_in(staging: Path, path: Path) -> None:
     except BaseException:
         os.rename(old, path)
         raise
+    sync_folder(path.parent)  # the new dataset in place on disk before the old one goes
     shutil.rmtree(old, ignore_errors=True)
 
 
 def _recover_leftovers(path: Path) -> None:
     """Clean up after a writer that died (the lock is held): a staging folder goes; an old
-    dataset that a swap had moved aside goes back if nothing took its place."""
+    dataset that a swap had moved aside goes back if nothing took its place; the temporary
+    copies of its files (``.NAME.RANDOM.tmp``, :mod:`psl_gym.fileio`) go."""
+    for temporary in (path / "data").glob(".*.tmp"):
+        temporary.unlink(missing_ok=True)
     for leftover in sorted(path.parent.glob(f".{path.name}.*-*")):
         if not leftover.is_dir():
             continue
@@ -311,14 +335,37 @@ def _recover_leftovers(path: Path) -> None:
             shutil.rmtree(leftover, ignore_errors=True)
 
 
-def _write_metadata_atomically(storage: Any) -> None:
-    """Make ``storage`` replace its ``metadata.json`` atomically when it adds an episode.
+def _write_atomically(storage: Any) -> None:
+    """Make ``storage`` (Minari's HDF5 storage) add episodes and write its metadata atomically.
 
-    Minari's ``update_metadata`` rewrites the file in place (``open("w")`` + ``json.dump``); a
-    crash in the middle would leave a published dataset whose episodes are whole but whose
-    metadata is torn, so no reader could open it.
+    Minari changes both files in place. Its ``update_metadata`` rewrites ``metadata.json``
+    (``open("w")`` + ``json.dump``), and its ``update_episodes`` appends to
+    ``main_data.hdf5``, which HDF5 does not keep consistent across a crash: SIGKILL in the
+    middle of an append left a file that no reader could open, with every episode in it
+    (docs/experiments.md, 2026-12-21 23:30). So an episode goes into a copy of the HDF5 file
+    that replaces it once whole, and then the metadata counts it. A crash between the two
+    leaves an uncounted episode, which the next writer drops (:func:`_drop_unsaved_episodes`).
     """
+    add_episodes = storage.update_episodes
     storage.update_metadata = lambda metadata: _update_metadata(storage, metadata)
+    storage.update_episodes = lambda buffers: _update_episodes(storage, add_episodes, buffers)
+
+
+def _update_episodes(storage: Any, add_episodes: Any, buffers: Any) -> None:
+    """Minari's ``update_episodes`` (``add_episodes``) on a copy of the storage's HDF5 file
+    (:func:`psl_gym.fileio.atomic_update`), then its metadata; Minari's private ``_file_path``
+    (minari 0.5) is where it writes."""
+    main = storage._file_path
+    counts: dict[str, Any] = {}
+    with atomic_update(main) as copy:
+        storage._file_path, storage.update_metadata = copy, counts.update
+        try:
+            add_episodes(buffers)  # its counts wait until the episodes are in place
+        finally:
+            storage._file_path = main
+            storage.update_metadata = lambda metadata: _update_metadata(storage, metadata)
+    counts["dataset_size"] = storage.get_size()  # without the copy, now gone
+    storage.update_metadata(counts)
 
 
 def _update_metadata(storage: Any, metadata: dict[str, Any]) -> None:
@@ -332,17 +379,27 @@ def _update_metadata(storage: Any, metadata: dict[str, Any]) -> None:
 
 
 def _drop_unsaved_episodes(storage: Any) -> None:
-    """Delete the HDF5 episodes past the metadata's ``total_episodes``: an add that died before
-    its metadata was written leaves one (perhaps half-written), and Minari would number the next
-    episode after it and take it into the dataset without counting its steps."""
+    """Delete the HDF5 episodes past the metadata's ``total_episodes`` (in a copy that replaces
+    the file): an add that died before its metadata was written leaves one, and Minari would
+    number the next episode after it and take it into the dataset without counting its steps."""
     import h5py
 
-    total = storage.total_episodes
-    with h5py.File(Path(storage.data_path) / "main_data.hdf5", "a") as file:
-        for name in list(file):
-            number = name.removeprefix("episode_")
-            if name.startswith("episode_") and number.isdigit() and int(number) >= total:
-                del file[name]
+    def unsaved(file: Any) -> list[str]:
+        return [
+            name
+            for name in file
+            if name.startswith("episode_")
+            and name.removeprefix("episode_").isdigit()
+            and int(name.removeprefix("episode_")) >= storage.total_episodes
+        ]
+
+    main = Path(storage.data_path) / "main_data.hdf5"
+    with h5py.File(main, "r") as file:
+        if not unsaved(file):
+            return
+    with atomic_update(main) as copy, h5py.File(copy, "a") as file:
+        for name in unsaved(file):
+            del file[name]
 
 
 def _json_default(value: Any) -> Any:
