@@ -271,6 +271,17 @@ def test_an_unwritable_out_fails_before_any_coaching(
     assert not played and not any(datasets_path.rglob("*"))
 
 
+def test_a_run_refused_for_its_dataset_leaves_out_as_it_was(
+    load_agent_file, datasets_path, tmp_path
+):
+    out = tmp_path / "earlier.json"
+    coach_agent(LOAD, load_agent_file, out, episodes=1, seed=500_000, dataset_id="c-v0")
+    before = out.read_bytes()
+    with pytest.raises(InputError, match="already exists"):  # no --overwrite
+        coach_agent(LOAD, load_agent_file, out, episodes=1, seed=500_001, dataset_id="c-v0")
+    assert out.read_bytes() == before and load_dataset("c-v0").total_episodes == 1
+
+
 def test_a_save_that_fails_after_an_episode_still_closes_the_dataset(
     load_agent_file, datasets_path, tmp_path, monkeypatch
 ):

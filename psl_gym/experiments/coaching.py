@@ -54,6 +54,7 @@ from psl_gym.data.episodes import DeferredInterrupts, EpisodeRecorder
 from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds, normalized_action
 from psl_gym.errors import FileFormatError, InputError
 from psl_gym.experiments.evaluation import StuckDetector
+from psl_gym.fileio import check_writable
 from psl_gym.learners.evidence import OUTCOMES
 
 DEFAULT_HELP_THRESHOLD = 0.2  # familiarity (0..1) below which the agent asks (Task 1 dev runs)
@@ -350,8 +351,9 @@ def coach_agent(
     completed before it, the dataset every episode (the interrupted one truncated there), and
     the interrupt is raised again. The keyboard coach's escape ends the session there as a
     normal end: the dataset keeps that episode, truncated, and an overwrite is committed.
-    ``out`` is written first with the agent as loaded, so a path that cannot be written fails
-    before any coaching.
+    ``out`` is written with the agent as loaded once the coach and the dataset are ready, so
+    a path that cannot be written fails before any coaching, and a run refused before then
+    leaves ``out`` as it was.
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -382,11 +384,11 @@ def coach_agent(
     with DeferredInterrupts() as interrupts:
         # the agent's envs, max_speed and spaces checked as for any policy
         env, agent = make_env_and_policy(env_id, agent, kwargs)
-        writer = None
+        writer, saved = None, False
         try:
-            agent.save(out)  # a path that cannot be written fails now, before any coaching
+            check_writable(out)  # a folder or fifo there: refused before any dataset is made
             coach = ScriptedCoach(env) if teacher == "teacher" else KeyboardCoach(env)
-            if dataset_id is not None:
+            if dataset_id is not None:  # refused (it exists, it is busy) before out is touched
                 writer = DatasetWriter(
                     dataset_id,
                     env,
@@ -394,6 +396,8 @@ def coach_agent(
                     algorithm_name=f"coaching:{coach.name}",
                     description=f"coaching episodes of a PSL agent on {env_id}",
                 )
+            agent.save(out)  # a path that cannot be written fails now, before any coaching
+            saved = True
             for episode_seed in seeds:
                 episode = coach_episode(
                     env,
@@ -416,7 +420,8 @@ def coach_agent(
                 writer.close(commit=not (interrupted and writer.replacing))
         except BaseException:
             try:
-                agent.save(out)  # what the takeovers so far taught is kept
+                if saved:  # what the takeovers so far taught is kept; else out is left alone
+                    agent.save(out)
             finally:
                 if writer is not None:  # even where the save fails too
                     writer.close(commit=False)
