@@ -333,6 +333,20 @@ def test_teacher_datasets_are_recorded_once_at_the_papers_scale(datasets_path):
         teacher_datasets([FAKE_ID])
 
 
+def test_an_interrupted_teacher_dataset_is_refused_not_reused(datasets_path):
+    from psl_gym.experiments import protocol
+    from psl_gym.experiments.baselines import teacher_datasets
+    from psl_gym.experiments.recording import record_dataset
+
+    first = protocol.demonstration_seeds("KheperaLoad-v0", 0, 1, 0)[0]
+    # what Ctrl-C in the third episode leaves
+    record_dataset("KheperaLoad-v0", "psl-gym/baselines/load-v0", episodes=2, seed=first)
+    with pytest.raises(InputError, match="holds 2 episodes, not the 13 .*--overwrite"):
+        teacher_datasets(["KheperaLoad-v0"], progress=False)
+    teacher_datasets(["KheperaLoad-v0"], overwrite=True, progress=False)
+    assert load_dataset("psl-gym/baselines/load-v0").total_episodes == 13
+
+
 def test_ppo_training_shows_a_progress_bar_unless_asked_not_to(datasets_path, tmp_path, capsys):
     out = str(tmp_path / "ppo.json")
     argv = ["train", "--algo", "ppo", "--env", FAKE_ID, "--timesteps", "100", "--out", out]

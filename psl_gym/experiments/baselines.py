@@ -194,7 +194,7 @@ def teacher_datasets(
 
     Datasets are ``psl-gym/baselines/<task>-v0`` in ``MINARI_DATASETS_PATH``.
     """
-    from psl_gym.data.datasets import dataset_exists
+    from psl_gym.data.datasets import dataset_exists, load_dataset
     from psl_gym.experiments.protocol import PAPER_SCALE, training_sets
     from psl_gym.experiments.recording import record_dataset
 
@@ -205,14 +205,27 @@ def teacher_datasets(
     datasets = {}
     for env_id in needed:
         dataset_id = f"psl-gym/baselines/{task_stem(env_id)}-v0"
+        first_seed = protocol.demonstration_seeds(env_id, 0, 1, seed)[0]
+        wanted = list(range(first_seed, first_seed + PAPER_SCALE.demonstrations[env_id]))
         if overwrite or not dataset_exists(dataset_id):
             record_dataset(
                 env_id,
                 dataset_id,
-                episodes=PAPER_SCALE.demonstrations[env_id],
-                seed=protocol.demonstration_seeds(env_id, 0, 1, seed)[0],
+                episodes=len(wanted),
+                seed=first_seed,
                 overwrite=overwrite,
                 progress=progress,
             )
+        else:  # an interrupted or another run's recording would give other figures
+            dataset = load_dataset(dataset_id)
+            held = range(dataset.total_episodes)
+            seeds = [m.get("seed") for m in dataset.storage.get_episode_metadata(held)]
+            if seeds != wanted:
+                raise InputError(
+                    f"dataset {dataset_id!r} holds {len(seeds)} episodes, not the "
+                    f"{len(wanted)} teacher demonstrations of seeds {wanted[0]}-{wanted[-1]} "
+                    "(an interrupted recording, or another --seed); pass --overwrite to "
+                    "record it again"
+                )
         datasets[env_id] = dataset_id
     return {env_id: ids for env_id, ids in training_sets(datasets).items() if env_id in tasks}
