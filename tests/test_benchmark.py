@@ -228,6 +228,28 @@ def test_an_interrupt_before_any_set_finished_still_writes_a_consistent_partial_
     assert (out / "benchmark.png").stat().st_size > 0
 
 
+def test_ctrl_c_while_the_files_are_written_waits_until_all_three_are(monkeypatch, tmp_path):
+    import signal
+
+    from psl_gym.experiments import benchmark_files
+
+    real, written = benchmark_files.write_bytes_atomic, []
+
+    def write(path, data):
+        if not written:
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C as the first file is written
+        written.append(path.name)
+        real(path, data)
+
+    monkeypatch.setattr(benchmark_files, "write_bytes_atomic", write)
+    jobs = bench.plan([protocol.UNLOAD], ["teacher"], sets=1, rollouts=1)
+    results, _ = bench.run_jobs(jobs, workers=1)
+    summary = bench.summary_of(results, 1, layouts="test", seed=0, sets=1, rollouts=1)
+    with pytest.raises(KeyboardInterrupt):
+        benchmark_files.write_outputs(tmp_path, summary, results)
+    assert written == ["rollouts.csv", "benchmark.png", "results.json"]
+
+
 FORWARD_TRAINER = """
 import numpy as np
 

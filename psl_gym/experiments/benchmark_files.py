@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from psl_gym.data.episodes import DeferredInterrupts
 from psl_gym.experiments.benchmark import JobResult, episodes_of
 from psl_gym.experiments.plotting import require_matplotlib
 from psl_gym.fileio import write_bytes_atomic
@@ -71,12 +72,15 @@ def write_outputs(
         writer = csv.DictWriter(text, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    # every file made before any is written, results.json last: a failure leaves no mix of runs
+    # Every file is made before any is written, and Ctrl-C or SIGTERM waits until all three
+    # are, so neither a failure nor an interrupt leaves a mix of two runs; results.json goes
+    # last, so only a kill in the milliseconds between two writes can.
     files = {
         "rollouts.csv": text.getvalue().encode(),
         "benchmark.png": plot(summary),
         "results.json": (json.dumps(summary, indent=1) + "\n").encode(),
     }
     folder.mkdir(parents=True, exist_ok=True)
-    for name, data in files.items():
-        write_bytes_atomic(folder / name, data)
+    with DeferredInterrupts():
+        for name, data in files.items():
+            write_bytes_atomic(folder / name, data)
