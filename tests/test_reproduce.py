@@ -46,6 +46,22 @@ def test_a_quick_run_writes_the_report_figures_and_tables(quick_run):
     ]
 
 
+def test_an_interrupted_run_replaces_the_old_report_with_a_note(tmp_path, monkeypatch):
+    from psl_gym.experiments import reproduce
+
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "report.md").write_text("# the report of an earlier run\n")
+
+    def interrupted(run, progress):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reproduce, "record_demonstrations", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        reproduce.reproduce(out, scale=QUICK_SCALE, progress=False)
+    assert (out / "report.md").read_text().startswith("# psl-gym reproduce: unfinished")
+
+
 def test_table1_has_a_row_per_task_beside_the_paper(quick_run):
     _, out = quick_run
     with (out / "table1.csv").open() as stream:

@@ -92,6 +92,7 @@ def reproduce(
     run = Run(Path(out_dir), scale, options or TrainingOptions(), seed, workers)
     protocol.check_run_seed(seed)
     run.out_dir.mkdir(parents=True, exist_ok=True)
+    mark_unfinished(run.out_dir)
     steps: list[tuple[str, str, Callable[[], str]]] = [
         ("demonstrations", "Demonstrations (set 0)", lambda: record_demonstrations(run, progress)),
         (
@@ -119,6 +120,21 @@ def reproduce(
     run.timings["total"] = time.perf_counter() - started
     write_report(run, [(key, title) for key, title, _ in steps])
     return run
+
+
+def mark_unfinished(out_dir: Path) -> None:
+    """Replace an earlier run's ``report.md`` with a note that this run has not finished: each
+    section replaces its own files as it ends, so an interrupted run leaves files of two runs,
+    which the old report would describe as its own."""
+    path = out_dir / "report.md"
+    if path.exists():
+        when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+        write_text_atomic(
+            path,
+            f"# psl-gym reproduce: unfinished\n\nA run into this folder began at {when} and "
+            "has not finished (it was interrupted, or it is still running). The files here may "
+            "come from it and from an earlier run; this report is written when a run ends.\n",
+        )
 
 
 def write_report(run: Run, sections: list[tuple[str, str]]) -> Path:
