@@ -416,6 +416,24 @@ def test_a_dataset_is_made_atomically(datasets_path, monkeypatch):
     assert seeds("new-v0") == [0, 1] and leftovers(datasets_path) == []
 
 
+def test_a_first_add_that_failed_leaves_no_staging_folder_when_the_next_succeeds(
+    datasets_path, monkeypatch
+):
+    from minari.dataset._storages.hdf5_storage import HDF5Storage
+
+    def no_room(storage, episodes):
+        raise OSError(28, "No space left on device")
+
+    env = gym.make(FAKE_ID)
+    with DatasetWriter("retried-v0", env) as writer:
+        with monkeypatch.context() as patch:
+            patch.setattr(HDF5Storage, "update_episodes", no_room)
+            with pytest.raises(OSError, match="No space"):
+                writer.add(run_episode(env, DriveToWall(), seed=0))
+        writer.add(run_episode(env, DriveToWall(), seed=1))
+    assert seeds("retried-v0") == [1] and leftovers(datasets_path) == []
+
+
 def test_a_partial_dataset_of_an_older_crash_says_interrupted(datasets_path, capsys):
     data = dataset_path("old-v0") / "data"
     data.mkdir(parents=True)

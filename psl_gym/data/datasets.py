@@ -208,6 +208,8 @@ class DatasetWriter:
         from minari.dataset.minari_storage import MinariStorage
 
         _ensure_namespace(self.dataset_id)
+        if self._staging is not None:  # left by a first add that failed
+            shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = _beside(self.path, "partial")
         (self._staging / "data").mkdir(parents=True)
         spec = getattr(self.env, "spec", None)
