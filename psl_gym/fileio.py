@@ -121,11 +121,17 @@ def atomic_update(path: str | os.PathLike) -> Iterator[Path]:
     old = check_writable(path)
     if old is None:
         raise FileNotFoundError(f"cannot update {path}: no such file")
-    handle, temporary = _create_beside(path)
     try:
-        with os.fdopen(handle, "wb") as stream, open(path, "rb") as source:
-            _take_mode(stream.fileno(), old)
-            shutil.copyfileobj(source, stream)
+        handle, temporary = _create_beside(path)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        try:
+            with os.fdopen(handle, "wb") as stream, open(path, "rb") as source:
+                _take_mode(stream.fileno(), old)
+                shutil.copyfileobj(source, stream)
+        except OSError as exc:  # a full disk: the copy did not fit
+            raise OSError(exc.errno, f"cannot update {path}: {exc.strerror or exc}") from None
         yield temporary
         with open(temporary, "rb+") as stream:  # the change on disk before the rename
             os.fsync(stream.fileno())

@@ -434,6 +434,36 @@ def test_a_first_add_that_failed_leaves_no_staging_folder_when_the_next_succeeds
     assert seeds("retried-v0") == [1] and leftovers(datasets_path) == []
 
 
+def test_a_first_add_that_failed_once_it_had_published_keeps_its_episode(
+    datasets_path, monkeypatch
+):
+    from psl_gym.data import datasets
+
+    real, failing = datasets.load_dataset, [True]
+
+    def fails_once(dataset_id):
+        if failing and failing.pop():
+            raise OSError(5, "Input/output error")
+        return real(dataset_id)
+
+    monkeypatch.setattr(datasets, "load_dataset", fails_once)
+    env = gym.make(FAKE_ID)
+    with DatasetWriter("published-v0", env) as writer:
+        with pytest.raises(OSError, match="Input/output"):
+            writer.add(run_episode(env, DriveToWall(), seed=0))  # published, then failed
+        writer.add(run_episode(env, DriveToWall(), seed=1))
+    assert seeds("published-v0") == [0, 1] and leftovers(datasets_path) == []
+
+
+def test_appending_to_a_dataset_whose_data_folder_is_a_symlink_is_refused(datasets_path, tmp_path):
+    record("linked-folder-v0")
+    data = dataset_path("linked-folder-v0") / "data"
+    os.rename(data, tmp_path / "elsewhere")
+    data.symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(InputError, match="data folder .* is a symlink"):
+        DatasetWriter("linked-folder-v0", gym.make(FAKE_ID), append=True)
+
+
 def test_a_partial_dataset_of_an_older_crash_says_interrupted(datasets_path, capsys):
     data = dataset_path("old-v0") / "data"
     data.mkdir(parents=True)
@@ -472,6 +502,22 @@ def test_an_update_replaces_the_file_only_when_it_is_whole(tmp_path):
     (tmp_path / "link").symlink_to(path)
     with pytest.raises(NotARegularFileError), fileio.atomic_update(tmp_path / "link"):
         pass
+
+
+def test_an_update_that_does_not_fit_names_the_file(tmp_path, monkeypatch):
+    path = tmp_path / "data.bin"
+    path.write_bytes(b"old")
+
+    def no_room(source, target):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(fileio.shutil, "copyfileobj", no_room)
+    with (
+        pytest.raises(OSError, match=f"cannot update {path}: No space"),
+        fileio.atomic_update(path),
+    ):
+        pass
+    assert path.read_bytes() == b"old" and sorted(os.listdir(tmp_path)) == ["data.bin"]
 
 
 def test_sigkill_in_the_middle_of_adding_an_episode_loses_nothing(datasets_path, tmp_path):
@@ -569,10 +615,12 @@ def test_a_new_dataset_is_on_disk_before_it_is_published(datasets_path, monkeypa
 
     monkeypatch.setattr(os, "fsync", fsync)
     monkeypatch.setattr(os, "rename", rename)
-    record("durable-v0", episodes=1)
-    (staging, synced_before), *_ = [r for r in renamed if ".partial-" in r[0]]
-    for name in ("main_data.hdf5", "metadata.json"):
-        assert f"{staging}/data/{name}" in synced[:synced_before]
+    for overwrite in (False, True):  # a new dataset, then an overwrite swapped in
+        renamed.clear()
+        record("durable-v0", episodes=1, overwrite=overwrite)
+        ((staging, synced_before),) = [r for r in renamed if ".partial-" in r[0]]
+        for name in ("main_data.hdf5", "metadata.json"):
+            assert f"{staging}/data/{name}" in synced[:synced_before]
 
 
 def test_leftovers_of_a_dead_writer_are_cleaned_or_put_back(datasets_path):

@@ -160,7 +160,12 @@ class DatasetWriter:
         if not self.path.exists():
             return
         if append and not is_incomplete(self.path):
-            for name in ("main_data.hdf5", "metadata.json"):  # before any episode is played
+            if (self.path / "data").is_symlink():  # refused before any episode is played
+                raise InputError(
+                    f"dataset {self.dataset_id!r}: its data folder {self.path / 'data'} is a "
+                    "symlink; psl-gym does not write through symlinks"
+                )
+            for name in ("main_data.hdf5", "metadata.json"):
                 check_writable(self.path / "data" / name)
             self.dataset = load_dataset(self.dataset_id)
             _write_atomically(self.dataset.storage)
@@ -189,6 +194,8 @@ class DatasetWriter:
             raise ValueError(f"the writer of dataset {self.dataset_id!r} is closed")
         buffer = recorder.to_buffer()
         with DeferredInterrupts():
+            if self.dataset is None and not self.replacing and self.path.exists():
+                self.dataset = self._published()  # a first add failed once it had published
             if self._failed:  # an add that failed after its episode went in (its metadata not)
                 _drop_unsaved_episodes(self.dataset.storage)
                 self._failed = False
@@ -241,8 +248,12 @@ class DatasetWriter:
         os.rename(self._staging, self.path)  # the lock is held and the place was free
         sync_folder(self.path.parent)
         self._staging = None
+        return self._published()
+
+    def _published(self) -> Any:
+        """The dataset now under its id, whose later episodes replace its file whole."""
         dataset = load_dataset(self.dataset_id)
-        _write_atomically(dataset.storage)  # published: later episodes replace it whole
+        _write_atomically(dataset.storage)
         return dataset
 
     def close(self, commit: bool = True) -> None:
