@@ -205,14 +205,13 @@ def teacher_datasets(
     datasets = {}
     for env_id in needed:
         dataset_id = f"psl-gym/baselines/{task_stem(env_id)}-v0"
-        first_seed = protocol.demonstration_seeds(env_id, 0, 1, seed)[0]
-        wanted = list(range(first_seed, first_seed + PAPER_SCALE.demonstrations[env_id]))
+        wanted = protocol.demonstration_seeds(env_id, 0, PAPER_SCALE.demonstrations[env_id], seed)
         if overwrite or not dataset_exists(dataset_id):
             record_dataset(
                 env_id,
                 dataset_id,
                 episodes=len(wanted),
-                seed=first_seed,
+                seed=wanted[0],
                 overwrite=overwrite,
                 progress=progress,
             )
@@ -220,7 +219,7 @@ def teacher_datasets(
             dataset = load_dataset(dataset_id)
             held = range(dataset.total_episodes)
             seeds = [m.get("seed") for m in dataset.storage.get_episode_metadata(held)]
-            if seeds != wanted:
+            if seeds != list(wanted):
                 raise InputError(
                     f"dataset {dataset_id!r} holds {len(seeds)} episodes, not the "
                     f"{len(wanted)} teacher demonstrations of seeds {wanted[0]}-{wanted[-1]} "
