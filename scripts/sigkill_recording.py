@@ -5,7 +5,7 @@ dataset still opens with every episode it had counted (psl-gym's reader and Mina
 
 A child process appends one Task 2 teacher episode to the dataset again and again; the parent
 kills it after a random 0.05-1.5 s, then reads the dataset. It stops at the first kill that
-leaves a dataset no reader can open. The dataset grows by some ten episodes a kill, so later
+leaves a dataset no reader can open. The dataset grows by tens of episodes a kill, so later
 kills hit appends to a larger file.
 """
 
