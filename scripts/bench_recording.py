@@ -35,8 +35,8 @@ def add_seconds(env, episode, count: int, *, in_place: bool) -> list[float]:
                 started = time.perf_counter()
                 writer.add(episode)
                 seconds.append(time.perf_counter() - started)
-                storage = writer.dataset.storage
-                if in_place:  # Minari's own append from the second episode on
+                if in_place and len(seconds) == 1:  # Minari's own append from the second on
+                    storage = writer.dataset.storage
                     storage.update_episodes = types.MethodType(
                         type(storage).update_episodes, storage
                     )

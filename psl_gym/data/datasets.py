@@ -368,17 +368,16 @@ def _update_episodes(storage: Any, add_episodes: Any, buffers: Any) -> None:
     """Minari's ``update_episodes`` (``add_episodes``) on a copy of the storage's HDF5 file
     (:func:`psl_gym.fileio.atomic_update`), then its metadata; Minari's private ``_file_path``
     (minari 0.5) is where it writes."""
-    main = storage._file_path
+    main, write_metadata = storage._file_path, storage.update_metadata
     counts: dict[str, Any] = {}
     with atomic_update(main) as copy:
         storage._file_path, storage.update_metadata = copy, counts.update
         try:
             add_episodes(buffers)  # its counts wait until the episodes are in place
         finally:
-            storage._file_path = main
-            storage.update_metadata = lambda metadata: _update_metadata(storage, metadata)
+            storage._file_path, storage.update_metadata = main, write_metadata
     counts["dataset_size"] = storage.get_size()  # without the copy, now gone
-    storage.update_metadata(counts)
+    write_metadata(counts)
 
 
 def _update_metadata(storage: Any, metadata: dict[str, Any]) -> None:
