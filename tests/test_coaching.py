@@ -367,8 +367,12 @@ def test_keyboard_tab_takes_over_and_releasing_it_hands_back(datasets_path):
         coach.show("teacher", 0.25)
         assert "familiarity 0.25" in coach.caption and "teacher drives" in coach.caption
         assert coach.holds()
+        coach.take_over()  # the keys pressed with tab held stay latched
+        np.testing.assert_allclose(coach.act(np.zeros(8)), [1.0, 1.0])
         post(pygame.KEYUP, pygame.K_TAB)
         assert coach.holds() is False
+        coach.take_over()  # the agent asks with tab up: the robot stops until a key is pressed
+        np.testing.assert_allclose(coach.act(np.zeros(8)), [0.0, 0.0])
         post(pygame.KEYDOWN, pygame.K_ESCAPE)
         coach.wants_control({})
         assert coach.quit
@@ -388,6 +392,44 @@ def test_keyboard_coaching_episode_records_the_drivers(datasets_path):
         pygame.display.quit()
     assert episode.takeovers[0].stage == 0 and episode.teacher_stages == len(episode.recorder)
     assert all(info["driver"] == "teacher" for info in episode.recorder.infos[1:])
+
+
+def test_keyboard_coaching_drives_the_real_robots_env_through_a_pty(
+    load_agent_file, datasets_path, tmp_path
+):
+    """``coach KheperaSerial-v0 --teacher keyboard``: nothing in it needs the simulator. The
+    person holds tab and forward from the first stage; the robot's wheels get the key's speeds,
+    the agent learns the stages, the dataset records them, and the robot is left stopped."""
+    from psl_gym.envs.hardware.virtual_robot import VirtualRobot, make_world
+
+    world, backing_env = make_world(LOAD, seed=0)
+    out = tmp_path / "coached.json.gz"
+    pygame.display.init()  # the coach's window: the events below wait in its queue
+    pygame.event.clear()
+    post(pygame.KEYDOWN, pygame.K_TAB, pygame.K_UP)
+    try:
+        with VirtualRobot(world) as robot:
+            report = coach_agent(
+                "KheperaSerial-v0",
+                load_agent_file,
+                out,
+                teacher="keyboard",
+                dataset_id="coach/serial-v0",
+                env_kwargs={"port": robot.port, "max_episode_steps": 8},
+            )
+            requests = list(robot.requests)
+            # the scripted teacher needs the simulator: refused, and out is left as it was
+            with pytest.raises(InputError, match="no scripted teacher for KheperaSerial-v0"):
+                kwargs = {"port": robot.port}
+                coach_agent("KheperaSerial-v0", load_agent_file, out, env_kwargs=kwargs)
+    finally:
+        pygame.display.quit()
+        backing_env.close()
+    assert report["takeovers"] == 1 and report["teacher_seconds"] == pytest.approx(0.8)
+    assert b"D,20,20" in requests and requests[-1] == b"D,0,0"  # forward, then stopped
+    coached, before = PSLAgent.load(out), PSLAgent.load(load_agent_file)
+    assert len(coached.library) > len(before.library)
+    assert load_dataset("coach/serial-v0").total_steps == 8
 
 
 @pytest.mark.parametrize("env_id", ["KheperaUnload-v0", "KheperaDelivery-v0"])

@@ -164,6 +164,8 @@ class KeyboardCoach:
                 down = event.type == pygame.KEYDOWN
                 if name == TAKEOVER_KEY:
                     self.held = down
+                    if down:  # a takeover starts stopped; keys pressed after tab latch
+                        self.command = "stop"
                 elif down and name in KEY_COMMANDS:
                     self.command = KEY_COMMANDS[name]
                 elif down and name == QUIT_KEY:
@@ -174,7 +176,8 @@ class KeyboardCoach:
         return self.held
 
     def take_over(self) -> None:
-        self.command = "stop"  # nothing latched until the person presses a key
+        if not self.held:  # the agent asked: nothing latched until the person presses a key
+            self.command = "stop"
 
     def act(self, observation: Any) -> np.ndarray:
         from psl_gym.envs.commands import COMMANDS
