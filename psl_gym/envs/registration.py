@@ -39,4 +39,9 @@ def make_env(env_id: str, **env_kwargs: Any) -> Any:
     except (gym.error.Error, ModuleNotFoundError) as exc:  # "module:Env-v0" with no module
         raise InputError(f"unknown env id {env_id!r} ({exc})") from None
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{env_id} does not take env kwargs {env_kwargs!r}: {exc}") from None
+        # gymnasium re-raises the env's error with the kwargs appended; they are said here once
+        reason = str(exc).split(" was raised from the environment creator")[0]
+        given = ", ".join(f"{key}={value!r}" for key, value in env_kwargs.items())
+        raise InputError(
+            f"cannot make {env_id} with {given or 'no env kwargs'}: {reason}"
+        ) from None

@@ -293,7 +293,8 @@ class KheperaSerialEnv(gym.Env):
         if port is None:  # TypeError, as for any missing argument
             raise TypeError(
                 "KheperaSerial-v0 needs port=, e.g. gym.make('KheperaSerial-v0', "
-                "port='/dev/ttyUSB0') or a pyserial URL such as 'socket://host:4000'"
+                "port='/dev/ttyUSB0') or a pyserial URL such as 'socket://host:4000' "
+                "(psl-gym's commands: --env-kwarg port=/dev/ttyUSB0)"
             )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
