@@ -300,10 +300,15 @@ NEVER_CLOSES_SCRIPT = textwrap.dedent(
 )
 
 
-# Ctrl-C, and SIGTERM as kill, timeouts and supervisors send.
-@pytest.mark.parametrize(
-    "signal_number", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"]
+# Ctrl-C, SIGTERM as kill, timeouts and supervisors send, SIGHUP as a lost terminal sends.
+SIGNALS = pytest.mark.parametrize(
+    "signal_number",
+    [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
+    ids=["ctrl-c", "sigterm", "sighup"],
 )
+
+
+@SIGNALS
 def test_a_signal_to_a_program_that_never_closes_stops_the_motors(robot, signal_number):
     process = subprocess.Popen(
         [sys.executable, "-c", NEVER_CLOSES_SCRIPT, robot.port],
@@ -320,6 +325,36 @@ def test_a_signal_to_a_program_that_never_closes_stops_the_motors(robot, signal_
         process.kill()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
     assert _stopped(robot) and robot.world.wheel_speeds == (0, 0)
+
+
+CONNECTS_SCRIPT = textwrap.dedent(
+    """
+    import sys
+    from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
+
+    KheperaSerialEnv(port=sys.argv[1], timeout_s=5.0)  # the robot never answers B
+    """
+)
+
+
+@SIGNALS
+def test_a_signal_while_connecting_still_tries_to_stop_the_robot(robot, signal_number):
+    """The robot may be driving from an earlier session: a signal during the handshake (which
+    may last (1 + retries) timeouts) must not end the process without a D,0,0."""
+    robot.inject(drop_replies=100)
+    process = subprocess.Popen(
+        [sys.executable, "-c", CONNECTS_SCRIPT, robot.port],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert robot.wait_for(lambda r: r.requests[-1:] == [b"B"], timeout_s=10.0)
+        process.send_signal(signal_number)
+        assert process.wait(timeout=10) != 0
+    finally:
+        process.kill()
+    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
 
 
 def test_a_program_that_exits_without_closing_stops_the_motors(robot):

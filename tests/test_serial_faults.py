@@ -24,11 +24,14 @@ from psl_gym.envs.hardware import (
     RobotDisconnected,
     RobotTimeout,
     UnsupportedFirmware,
+    driver,
 )
+from psl_gym.envs.hardware.protocol import parse_reply, version_tuple
 from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
 from psl_gym.envs.hardware.stub_world import StubWorld
 from psl_gym.envs.hardware.virtual_robot import VirtualRobot
-from psl_gym.errors import Terminated
+from psl_gym.envs.registration import make_env
+from psl_gym.errors import InputError, Terminated
 
 pytestmark = pytest.mark.timeout(30)
 
@@ -39,7 +42,8 @@ PROXIMITY_REPLY = b"n,1,2,3,4,5,6,7,8\r\n"
 
 
 class ScriptedRobot:
-    """A fake robot on a pty: ``respond(request_line) -> bytes`` decides what each request gets.
+    """A fake robot on a pty: ``respond(request_line) -> bytes`` decides what each request gets
+    (or a list of byte strings to write and seconds to wait between them).
 
     For faults the virtual robot cannot make deterministic, such as a late reply that arrives
     only once the next request has gone out.
@@ -64,7 +68,12 @@ class ScriptedRobot:
             while b"\r" in buffer:
                 line, buffer = buffer.split(b"\r", 1)
                 self.requests.append(line)
-                os.write(self._master, self.respond(line))
+                reply = self.respond(line)
+                for part in [reply] if isinstance(reply, bytes) else reply:
+                    if isinstance(part, bytes):
+                        os.write(self._master, part)
+                    else:
+                        time.sleep(part)
 
     def close(self):
         self._stopping.set()
@@ -169,6 +178,86 @@ def test_the_firmwares_extreme_values_are_accepted(scripted):
         assert khepera.read_proximity() == (0, 1023) * 4
         assert khepera.read_speeds() == (-127, 127)
         assert khepera.read_position_counters() == (-(2**31), 2**31 - 1)
+
+
+def test_a_reply_straddling_the_timeout_is_read_and_not_retried(scripted):
+    """A reply begun before the timeout gets the time the longest reply takes on the line to
+    end (at 1200 baud, 0.41 s): it was refused as an incomplete, garbled reply."""
+
+    def respond(line):
+        if line == b"B":
+            return b"b,5.02,5.01\r\n"
+        if line == b"N":  # half of it at once, the rest 0.1 s after the 0.2 s timeout
+            return [b"n,1,2,3,", 0.3, b"4,5,6,7,8\r\n"]
+        return b"d\r\n"
+
+    robot = scripted(respond)
+    with KheperaDriver(robot.port, baudrate=1200, timeout_s=0.2) as khepera:
+        assert khepera.read_proximity() == (1, 2, 3, 4, 5, 6, 7, 8)
+    assert robot.requests[1:] == [b"N", b"D,0,0"]
+
+
+def test_a_line_longer_than_any_reply_is_refused_as_such(scripted):
+    long_reply = b"n," + b"9" * 300 + b",2,3,4,5,6,7,8\r\n"
+
+    def respond(line):
+        if line == b"B":
+            return b"b,5.02,5.01\r\n"
+        return [long_reply[:250], 0.05, long_reply[250:]] if line == b"N" else b"d\r\n"
+
+    robot = scripted(respond)
+    with (
+        KheperaDriver(robot.port, timeout_s=TIMEOUT_S) as khepera,
+        pytest.raises(ProtocolError, match="longer than any reply"),
+    ):
+        khepera.read_proximity()
+    assert robot.requests[-1] == b"D,0,0"
+
+
+@pytest.mark.parametrize(
+    ("letter", "reply"),
+    [
+        ("N", b"n," + b"9" * 5000 + b",2,3,4,5,6,7,8\r\n"),
+        ("H", b"h,00000000001,0\r\n"),
+        ("B", b"b," + b"5" * 5000 + b".02,5.01\r\n"),
+    ],
+    ids=["5000-digit-reading", "11-digit-counter", "5000-digit-version"],
+)
+def test_a_number_longer_than_the_firmware_prints_is_a_protocol_error(letter, reply):
+    """Python refuses int() of over 4300 digits with a ValueError, which escaped as a raw
+    traceback; no reply carries a number over 10 digits (a 32-bit counter)."""
+    with pytest.raises(ProtocolError):
+        parsed = parse_reply(letter, reply)
+        if letter == "B":
+            version_tuple(parsed.bios)  # what the handshake does with it
+
+
+def test_the_banner_kept_is_bounded(scripted):
+    """A line flooding lines before the reply to B (noise, a wrong device) filled memory."""
+    robot = scripted(
+        lambda line: b"x\r\n" * 2000 + b"b,5.02,5.01\r\n" if line == b"B" else b"d\r\n"
+    )
+    with KheperaDriver(robot.port, timeout_s=1.0) as khepera:
+        assert len(khepera.banner) == driver.MAX_BANNER_LINES and khepera.banner[-1] == b"x\r\n"
+
+
+@pytest.mark.parametrize(
+    "setting",
+    [
+        {"baudrate": 0},  # 0 baud hangs a tty up
+        {"baudrate": 10**12},  # an OverflowError from pyserial's ioctl
+        {"baudrate": 9600.5},
+        {"baudrate": "9600"},
+        {"timeout_s": "0.1"},  # a TypeError from the comparison
+        {"retries": True},
+    ],
+    ids=repr,
+)
+def test_bad_serial_settings_are_value_errors_before_the_port_opens(setting):
+    with pytest.raises(ValueError, match=next(iter(setting))):
+        KheperaDriver("/dev/no-such-khepera", **setting)
+    with pytest.raises(InputError, match=next(iter(setting))):  # and a message on the CLI
+        make_env("KheperaSerial-v0", port="/dev/no-such-khepera", **setting)
 
 
 @pytest.fixture

@@ -10,23 +10,30 @@ The rules every command follows:
 - a reply that comes later still is recognised by its letter: a line answering an earlier
   request that is still outstanding (one whose reply never came in its time) is dropped, in
   order, so that one late reply cannot shift every later reply by one request;
-- each attempt waits at most ``timeout_s`` for the reply line, so a command returns or raises
-  within ``(1 + retries) * timeout_s`` (:attr:`KheperaDriver.command_budget_s`);
+- each attempt waits at most ``timeout_s`` for the reply line; a line that has begun by then
+  gets the time the longest reply takes on the line (:attr:`KheperaDriver.line_time_s`) to
+  end, so that a reply straddling the timeout is read, not taken for garbage. A command returns
+  or raises within :attr:`KheperaDriver.command_budget_s`;
 - a lost reply (nothing at all arrived) is retried ``retries`` times, re-sending the request;
   every command is idempotent except an LED toggle, which is never re-sent;
-- a reply that arrived but is wrong (malformed, or a value outside the firmware's range: a
-  reading outside 0..1023, a speed outside +-127) is not retried: a wrong baud rate garbles
-  every reply, and retrying would only hide it. It raises :class:`ProtocolError` with the
-  bytes received;
+- a reply carries its request's letter only: a late reply to an earlier request with the
+  same letter is taken for this one's. For a retry (the same request) that is right; for a
+  ``D`` after a ``D`` that went unanswered, :meth:`KheperaDriver.stop`'s confirmation may be
+  the earlier one's;
+- a reply that arrived but is wrong (malformed, longer than any reply, or a value outside the
+  firmware's range: a reading outside 0..1023, a speed outside +-127) is not retried: a wrong
+  baud rate garbles every reply, and retrying would only hide it. It raises
+  :class:`ProtocolError` with the bytes received;
 - once a whole command went unanswered the line is taken as dead: later commands get one
   attempt each (no retries) until a reply comes again, so that a dead line does not cost the
   full budget on every step;
 - after a failure, :meth:`KheperaDriver.stop` tries ``D,0,0`` once (one timeout), not retried.
 
-At connect the power-up banner is flushed (input discarded, then every line before the reply
-to ``B`` is kept in :attr:`KheperaDriver.banner`) and the BIOS version checked. If connecting
-fails on a line that may be alive (a wrong reply, another firmware, an interrupt), ``D,0,0``
-is tried once before the port is closed: the robot may be driving from an earlier session.
+At connect the power-up banner is flushed (input discarded, then the last
+``MAX_BANNER_LINES`` lines before the reply to ``B`` are kept in :attr:`KheperaDriver.banner`)
+and the BIOS version checked. If connecting fails on a line that may be alive (a wrong reply,
+another firmware, an interrupt), ``D,0,0`` is tried once before the port is closed: the robot
+may be driving from an earlier session.
 
 A driver cannot be copied or pickled: a copy would share the port's file descriptor and close
 it under the original.
@@ -34,13 +41,16 @@ it under the original.
 
 from __future__ import annotations
 
+import numbers
 import time
 from types import TracebackType
 
 import serial
 
 from psl_gym.envs.hardware.protocol import (
+    BITS_PER_BYTE,
     DEFAULT_LINE_ENDING,
+    LONGEST_REPLY_BYTES,
     REPLY_END,
     KheperaError,
     MotionStatus,
@@ -80,7 +90,10 @@ DEFAULT_TIMEOUT_S = 0.25  # an N exchange takes ~50 ms at 9600 baud
 MAX_TIMEOUT_S = 60.0
 DEFAULT_RETRIES = 1
 SUPPORTED_BIOS_MAJOR = 5  # the Khepera II's BIOS 5.x (b,5.02,5.01; docs/serial-protocol.md)
-MAX_REPLY_BYTES = 256  # longer than any reply: a line this long without an end is garbage
+MAX_REPLY_BYTES = 256  # longer than any reply: a line this long is garbage
+MAX_BANNER_LINES = 32  # the banner lines kept: a line flooding garbage must not fill memory
+MAX_BAUDRATE = 4_000_000  # beyond any UART's rate (the Khepera II's highest is 115200)
+LINE_SLACK_S = 0.02  # the operating system's delay in passing on bytes that have arrived
 MAX_OUTSTANDING = 16  # requests remembered as awaiting a reply (for dropping late replies)
 
 
@@ -104,17 +117,23 @@ class KheperaDriver:
         line_ending: str = DEFAULT_LINE_ENDING,
         check_version: bool = True,
     ) -> None:
-        if not 0 < timeout_s <= MAX_TIMEOUT_S:  # NaN fails too
+        if not (_is_number(timeout_s) and 0 < timeout_s <= MAX_TIMEOUT_S):  # NaN fails too
             raise ValueError(
                 f"timeout_s must be positive and at most {MAX_TIMEOUT_S:g} s, got {timeout_s!r}"
             )
-        if not isinstance(retries, int) or retries < 0:
+        if not _is_count(retries) or retries < 0:
             raise ValueError(f"retries must be a non-negative integer, got {retries!r}")
+        if not _is_count(baudrate) or not 0 < baudrate <= MAX_BAUDRATE:  # 0 would hang up
+            raise ValueError(
+                f"baudrate must be an integer from 1 to {MAX_BAUDRATE}, got {baudrate!r}"
+            )
         encode_request("B", line_ending=line_ending)  # validates line_ending early
         self.port = port
         self.timeout_s = float(timeout_s)
-        self.retries = retries
+        self.retries = int(retries)
         self.line_ending = line_ending
+        # how long the longest reply takes on the line, at the line's byte rate
+        self.line_time_s = LONGEST_REPLY_BYTES * BITS_PER_BYTE / int(baudrate) + LINE_SLACK_S
         self.banner: list[bytes] = []
         self._pending = bytearray()  # bytes read past the end of the last line
         # Letters of the requests sent whose replies have not been read, oldest first.
@@ -235,7 +254,7 @@ class KheperaDriver:
     @property
     def command_budget_s(self) -> float:
         """The longest any command takes before it returns or raises."""
-        return (1 + self.retries) * self.timeout_s
+        return (1 + self.retries) * (self.timeout_s + self.line_time_s)
 
     def command(self, letter: str, args: tuple[int, ...] = (), retry: bool = True) -> Reply:
         """Send one request and return its parsed reply (see :func:`protocol.parse_reply`)."""
@@ -279,7 +298,7 @@ class KheperaDriver:
                 if line.startswith(b"b,") and line.endswith(REPLY_END):
                     self._answered("B")
                     return parse_reply("B", line)
-                self.banner.append(line)
+                self.banner = [*self.banner[1 - MAX_BANNER_LINES :], line]
         if self.banner:  # something answers, but not SerCom: a wrong baud garbles every line
             raise ProtocolError(
                 f"no reply to B from {self.port!r}, only other lines: is the baud right?",
@@ -318,13 +337,20 @@ class KheperaDriver:
         """The reply line to the request ``letter`` within ``timeout_s``; b"" if none came.
 
         Replies to earlier outstanding requests are dropped on the way, by letter and order (the
-        firmware answers in order). Any other line is returned for the parser to refuse, and a
-        partial line is a ProtocolError.
+        firmware answers in order). Any other line is returned for the parser to refuse; a line
+        longer than any reply, or one begun in time that has not ended a line's time later, is
+        a ProtocolError.
         """
         deadline = time.monotonic() + self.timeout_s
         while line := self._read_raw_line(deadline):
+            if len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):  # begun in time
+                self._pending[:0] = line
+                line = self._read_raw_line(time.monotonic() + self.line_time_s)
+            if len(line) > MAX_REPLY_BYTES:
+                raise ProtocolError(f"a line longer than any reply ({MAX_REPLY_BYTES} bytes)", line)
             if not line.endswith(b"\n"):
-                raise ProtocolError(f"incomplete reply within {self.timeout_s} s", line)
+                waited_s = self.timeout_s + self.line_time_s
+                raise ProtocolError(f"incomplete reply within {waited_s:.3g} s", line)
             if not line.endswith(REPLY_END):
                 raise ProtocolError("reply not ended by \\r\\n", line)
             replied = _reply_letter(line)
@@ -357,6 +383,7 @@ class KheperaDriver:
         except PORT_ERRORS as exc:
             raise RobotDisconnected(f"port {self.port!r} went away: {exc}") from exc
         end = self._pending.find(b"\n") + 1 or len(self._pending)
+        end = min(end, MAX_REPLY_BYTES + 1)  # longer is garbage: its callers refuse it
         line, self._pending = bytes(self._pending[:end]), self._pending[end:]
         return line
 
@@ -390,6 +417,14 @@ class KheperaDriver:
         traceback: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_count(value: object) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def _reply_letter(line: bytes) -> str:

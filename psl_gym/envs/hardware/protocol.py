@@ -35,6 +35,11 @@ DEFAULT_LINE_ENDING = "\r"
 UNKNOWN_COMMAND_REPLY = b"Command not found\r\n"  # seen in K-Team's kMatlab docs
 PROTOCOL_ERROR_REPLY = b"z,Protocol error\r\n"  # malformed arguments (KiKS; likely firmware)
 COUNTER_LIMIT = 2**31 - 1  # position counters are 32-bit signed pulse counts (they wrap)
+MAX_NUMBER_DIGITS = 10  # the longest number a reply carries: a 32-bit counter, 2147483648
+MAX_VERSION_DIGITS = 5  # a version's part ("5", "02"): longer is garbage, not a version
+# The longest reply the firmware sends: N's "n," and 8 readings of 4 digits, commas, CR LF
+LONGEST_REPLY_BYTES = 2 + 8 * 4 + 7 + 2
+BITS_PER_BYTE = 11  # on the line (8N2): start bit, 8 data bits, 2 stop bits
 TARGET_LIMIT = 2**23 - 2  # the farthest C target in pulses (RoadNarrows KheCmdBase: +-670 m)
 LED_ACTIONS = {0: "off", 1: "on", 2: "toggle"}
 NUM_LEDS = 2
@@ -207,7 +212,9 @@ def parse_reply(letter: str, raw: bytes) -> Reply:
     if spec.reply_values == 0:
         return None
     if not all(_is_int(v) for v in values):
-        raise ProtocolError(f"non-integer value in the reply to {letter}", raw)
+        raise ProtocolError(
+            f"non-integer value (or over {MAX_NUMBER_DIGITS} digits) in the reply to {letter}", raw
+        )
     numbers = tuple(int(v) for v in values)
     if letter == "E":
         return WheelSpeeds(*numbers)
@@ -237,11 +244,14 @@ def check_reply_range(letter: str, reply: Reply, raw: bytes) -> Reply:
 
 def _is_int(text: str) -> bool:
     digits = text[1:] if text[:1] == "-" else text
-    return digits.isascii() and digits.isdigit()
+    return digits.isascii() and digits.isdigit() and len(digits) <= MAX_NUMBER_DIGITS
 
 
 def _is_version(text: str) -> bool:
-    return all(part.isascii() and part.isdigit() for part in text.split("."))
+    return all(
+        part.isascii() and part.isdigit() and len(part) <= MAX_VERSION_DIGITS
+        for part in text.split(".")
+    )
 
 
 def wrap_counter(pulses: int) -> int:

@@ -110,19 +110,28 @@ def _smooth(estimate: float, measured: float) -> float:
     return (1 - LATENCY_SMOOTHING) * estimate + LATENCY_SMOOTHING * measured
 
 
-class _SigtermAsInterrupt:
-    """SIGTERM raises KeyboardInterrupt while any env is open, so its motors get stopped.
+# What ends a program with the wheels turning: SIGTERM (kill, timeout, supervisors) and SIGHUP
+# (the terminal or the ssh session that ran it gone); Windows has neither of them but SIGTERM.
+TERMINATING_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
 
-    The default action of SIGTERM ends the process at once, with the wheels turning. Installed
-    when the first env opens (main thread only: Python allows no other), the previous handler
-    restored when the last one closes, unless someone replaced ours meanwhile. A previous
-    Python handler is called first; an ignored SIGTERM stays ignored. A previous handler that
-    defers the interrupt (``defers_interrupts``, as ``DeferredInterrupts``' does) raises it
-    itself after the step, at a safe point, so nothing is raised mid-step: the running episode
-    is kept, and the motors are stopped when the program closes the env.
+
+class _SignalAsInterrupt:
+    """A terminating signal raises KeyboardInterrupt while any env is open, so its motors get
+    stopped.
+
+    The default action of SIGTERM and SIGHUP ends the process at once, with the wheels turning.
+    Installed when the first env opens (main thread only: Python allows no other), the previous
+    handler restored when the last one closes, unless someone replaced ours meanwhile. A
+    previous Python handler is called first; an ignored signal stays ignored. A previous
+    handler that defers the interrupt (``defers_interrupts``, as ``DeferredInterrupts``' does)
+    raises it itself after the step, at a safe point, so nothing is raised mid-step: the
+    running episode is kept, and the motors are stopped when the program closes the env.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
         self._users = 0
         self._previous: signal.Handlers | Callable = signal.SIG_DFL
 
@@ -131,12 +140,12 @@ class _SigtermAsInterrupt:
         if threading.current_thread() is not threading.main_thread():
             return False
         if self._users == 0:
-            previous = signal.getsignal(signal.SIGTERM)
+            previous = signal.getsignal(self.signum)
             if previous in (signal.SIG_IGN, None):  # ignored, or a handler not from Python
                 return False
             if previous != self._handle:  # ours may have stayed (see release)
                 self._previous = previous
-                signal.signal(signal.SIGTERM, self._handle)
+                signal.signal(self.signum, self._handle)
         self._users += 1
         return True
 
@@ -144,8 +153,8 @@ class _SigtermAsInterrupt:
         self._users -= 1
         if self._users > 0 or threading.current_thread() is not threading.main_thread():
             return  # a garbage collection in another thread: ours stays till a later release
-        if signal.getsignal(signal.SIGTERM) == self._handle:
-            signal.signal(signal.SIGTERM, self._previous)
+        if signal.getsignal(self.signum) == self._handle:
+            signal.signal(self.signum, self._previous)
 
     def _handle(self, signum: int, frame: object) -> None:
         if callable(self._previous):
@@ -155,16 +164,25 @@ class _SigtermAsInterrupt:
         raise interrupt_for(signum)
 
 
-_SIGTERM_AS_INTERRUPT = _SigtermAsInterrupt()
+_SIGNAL_HOOKS = tuple(_SignalAsInterrupt(signum) for signum in TERMINATING_SIGNALS)
 
 
-def _shut_down(driver: KheperaDriver, sigterm_hooked: bool) -> None:
-    """The env's finalizer: stop and close, then let SIGTERM go back to what it was."""
+def _hook_signals() -> tuple[_SignalAsInterrupt, ...]:
+    """Hook every terminating signal that can be hooked here; the hooks to release."""
+    return tuple(hook for hook in _SIGNAL_HOOKS if hook.acquire())
+
+
+def _release_signals(hooks: tuple[_SignalAsInterrupt, ...]) -> None:
+    for hook in hooks:
+        hook.release()
+
+
+def _shut_down(driver: KheperaDriver, hooks: tuple[_SignalAsInterrupt, ...]) -> None:
+    """The env's finalizer: stop and close, then let the signals go back to what they were."""
     try:
         driver.close()
     finally:
-        if sigterm_hooked:
-            _SIGTERM_AS_INTERRUPT.release()
+        _release_signals(hooks)
 
 
 class KheperaSerialEnv(gym.Env):
@@ -222,19 +240,21 @@ class KheperaSerialEnv(gym.Env):
     The simulated envs' keys, with what the robot can know: ``is_success`` (from ``task``);
     ``phase`` and ``hands`` (always ``"unknown"``); ``pose``, ``(x_mm, y_mm, heading_rad)`` by
     odometry from the encoder counters since the last reset if ``odometry=True``, else NaNs
-    (odometry costs an ``H`` exchange, ~24 ms of the stage at 9600 baud); ``carrying`` and
-    ``collision`` (always False: the robot senses neither); ``command`` (the native speeds
-    sent); ``reward_terms``. And the timing: ``stage_overrun_s`` (how late this stage's ``D``
-    went out) and ``serial_s`` (time spent on the line in this step).
+    (odometry costs an ``H`` exchange, 24-33 ms of the stage at 9600 baud, more as the counts
+    grow); ``carrying`` and ``collision`` (always False: the robot senses neither);
+    ``command`` (the native speeds sent); ``reward_terms``. And the timing:
+    ``stage_overrun_s`` (how late this stage's ``D`` went out) and ``serial_s`` (time spent on
+    the line in this step).
 
     ## Safety
 
     ``close()``, any exception inside ``reset`` or ``step`` (a timeout, a protocol error, a
     bad action, Ctrl-C while the env waits) and the interpreter's exit all send ``D,0,0``
-    before the port is closed. While an env is open in the main thread, SIGTERM (what
-    ``kill``, ``timeout`` and supervisors send) is handled as Ctrl-C: it raises
-    ``KeyboardInterrupt``, so the motors are stopped before the process ends (a handler the
-    program had installed is called first; it is restored when the last env closes). If that
+    before the port is closed. While an env is open (and while it connects) in the main
+    thread, SIGTERM (what ``kill``, ``timeout`` and supervisors send) and SIGHUP (the terminal
+    or ssh session gone) are handled as Ctrl-C: they raise ``KeyboardInterrupt``, so the
+    motors are stopped before the process ends (a handler the program had installed is called
+    first; it is restored when the last env closes). If that
     handler defers the interrupt to a safe point (``DeferredInterrupts``, as recording and
     coaching use), the step goes on and the program stops and closes the env after it. A
     failed connection (a wrong reply, another firmware) also tries ``D,0,0`` once.
@@ -315,17 +335,21 @@ class KheperaSerialEnv(gym.Env):
         self.task = task
         self.odometry = odometry
         self.clock = StageClock(stage_duration_s)
-        self.driver = KheperaDriver(
-            port,
-            baudrate,
-            timeout_s=timeout_s,
-            retries=retries,
-            line_ending=line_ending,
-            check_version=check_version,
-        )
-        sigterm_hooked = _SIGTERM_AS_INTERRUPT.acquire()
+        hooks = _hook_signals()  # before connecting: the robot may be driving already
+        try:
+            self.driver = KheperaDriver(
+                port,
+                baudrate,
+                timeout_s=timeout_s,
+                retries=retries,
+                line_ending=line_ending,
+                check_version=check_version,
+            )
+        except BaseException:
+            _release_signals(hooks)
+            raise
         # Stops and closes at close(), garbage collection or interpreter exit (Ctrl-C, SIGTERM).
-        self._finalizer = weakref.finalize(self, _shut_down, self.driver, sigterm_hooked)
+        self._finalizer = weakref.finalize(self, _shut_down, self.driver, hooks)
         self._pose = (math.nan, math.nan, math.nan)
         self._counters = (0, 0)
         self._observation = np.zeros(self.observation_space.shape, dtype=np.float32)

@@ -38,6 +38,7 @@ import numpy as np
 
 from psl_gym.envs.hardware.protocol import (
     ANALOG_MAX,
+    BITS_PER_BYTE,
     NUM_ANALOG_INPUTS,
     NUM_LEDS,
     POSITION_MODE,
@@ -52,7 +53,6 @@ from psl_gym.envs.khepera import NATIVE_SPEED_LIMIT, STAGE_DURATION_S
 from psl_gym.envs.registration import make_env
 from psl_gym.errors import InputError
 
-BITS_PER_BYTE = 11  # start bit, 8 data bits, 2 stop bits
 VERSIONS = ("5.02", "5.01")  # BIOS, protocol (docs/serial-protocol.md)
 # What a Khepera prints at reset, as K-Team's Khepera II FAQ quotes it (for "a Khepera", with
 # the 5.01 ROM; a Khepera II's own date and revision may differ, and the line ends are ours).
