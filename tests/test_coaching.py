@@ -308,6 +308,25 @@ def test_an_agent_of_another_env_is_refused(load_agent_file, tmp_path):
     assert not (tmp_path / "x.json").exists()
 
 
+def test_the_refusals_advice_any_env_coaches_on_another_env(load_agent_file, tmp_path, capsys):
+    argv = ["coach", "KheperaCorridor-v0", "--agent", str(load_agent_file)]
+    assert main([*argv, "--out", str(tmp_path / "x.json")]) == 2
+    assert "pass --any-env" in capsys.readouterr().err
+    out = tmp_path / "y.json"
+    assert main([*argv, "--out", str(out), "--any-env", "--max-takeover", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["env_id"] == "KheperaCorridor-v0" and out.exists()
+
+
+@pytest.mark.parametrize("threshold", ["2", "-0.1", "nan"])
+def test_a_help_threshold_outside_0_to_1_is_refused_by_its_flags_name(
+    load_agent_file, tmp_path, capsys, threshold
+):
+    argv = ["coach", LOAD, "--agent", str(load_agent_file), "--out", str(tmp_path / "x.json")]
+    assert main([*argv, "--help-threshold", threshold]) == 2
+    assert "--help-threshold must be from 0 to 1" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
+
+
 def test_cli_coach_json_and_evaluate_report_help(load_agent_file, datasets_path, tmp_path, capsys):
     out = tmp_path / "coached.json.gz"
     argv = ["coach", LOAD, "--agent", str(load_agent_file), "--out", str(out), "--json"]

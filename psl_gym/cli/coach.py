@@ -66,6 +66,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_env_kwargs_argument(parser)
+    parser.add_argument(
+        "--any-env",
+        action="store_true",
+        help="coach the agent on an env it was not trained on (a transfer experiment)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
             max_takeover_s=args.max_takeover,
             env_kwargs=dict(args.env_kwarg),
             overwrite=args.overwrite,
+            any_env=args.any_env,
         )
     if not report["tested"]:
         print(

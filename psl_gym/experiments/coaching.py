@@ -346,6 +346,7 @@ def coach_agent(
     env_kwargs: dict[str, Any] | None = None,
     overwrite: bool = False,
     seeds: Sequence[int] | None = None,
+    any_env: bool = False,
 ) -> dict[str, Any]:
     """Coach the agent of ``agent_path`` for ``episodes`` episodes (seeds ``seed``, ...) and save
     what it learned to ``out`` after every episode; record them to ``dataset_id`` if given.
@@ -356,7 +357,7 @@ def coach_agent(
     normal end: the dataset keeps that episode, truncated, and an overwrite is committed.
     ``out`` is written with the agent as loaded once the coach and the dataset are ready, so
     a path that cannot be written fails before any coaching, and a run refused before then
-    leaves ``out`` as it was.
+    leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -364,6 +365,8 @@ def coach_agent(
         raise InputError(f"--teacher must be 'teacher' or 'keyboard', got {teacher!r}")
     if not 0 < max_takeover_s < math.inf:
         raise InputError(f"the longest takeover must be a positive number, got {max_takeover_s}")
+    if help_threshold is not None and not 0 <= help_threshold <= 1:  # NaN fails too
+        raise InputError(f"--help-threshold must be from 0 to 1, got {help_threshold}")
     if dataset_id is not None:
         check_dataset_id(dataset_id)
     try:
@@ -386,7 +389,7 @@ def coach_agent(
     played: list[CoachedEpisode] = []
     with DeferredInterrupts() as interrupts:
         # the agent's envs, max_speed and spaces checked as for any policy
-        env, agent = make_env_and_policy(env_id, agent, kwargs)
+        env, agent = make_env_and_policy(env_id, agent, kwargs, any_env=any_env)
         writer, saved = None, False
         try:
             check_writable(out)  # a folder or fifo there: refused before any dataset is made
