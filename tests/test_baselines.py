@@ -206,10 +206,12 @@ def test_a_reading_that_is_not_finite_is_a_clear_error(bc_agent, reading):
 
 def test_train_and_evaluate_bc_and_ppo_through_the_cli(wall_dataset, tmp_path, capsys):
     bc_file, ppo_file = str(tmp_path / "bc.json.gz"), str(tmp_path / "ppo.json.gz")
-    assert main(["train", wall_dataset, "--algo", "bc", "--out", bc_file]) == 0
+    assert main(["train", wall_dataset, "--algo", "bc", "--out", bc_file, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["algo"] == "bc"
     argv = ["train", "--algo", "ppo", "--env", FAKE_ID, "--timesteps", "300", "--out", ppo_file]
-    assert main(argv) == 0
-    capsys.readouterr()
+    assert main([*argv, "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["algo"] == "ppo" and printed["timesteps"] >= 300 and printed["out"] == ppo_file
     for path in (bc_file, ppo_file):
         assert main(["evaluate", FAKE_ID, "--agent", path, "--episodes", "2", "--json"]) == 0
         report = json.loads(capsys.readouterr().out)

@@ -2,6 +2,7 @@
 
 import gzip
 import json
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -174,11 +175,16 @@ def test_bc_and_ppo_go_to_the_baselines_trainers(datasets_path, tmp_path, capsys
     from psl_gym.experiments import training
 
     calls = []
+    trained = SimpleNamespace(training={"timesteps": 64})  # what a trainer returns, in short
     monkeypatch.setattr(
-        training, "train_bc", lambda ids, out, **opts: calls.append(("bc", ids, out, opts))
+        training,
+        "train_bc",
+        lambda ids, out, **opts: calls.append(("bc", ids, out, opts)) or trained,
     )
     monkeypatch.setattr(
-        training, "train_ppo", lambda env_id, out, **opts: calls.append(("ppo", env_id, out, opts))
+        training,
+        "train_ppo",
+        lambda env_id, out, **opts: calls.append(("ppo", env_id, out, opts)) or trained,
     )
     out = str(tmp_path / "m.zip")
     assert main(["train", "a-v0", "b-v0", "--algo", "bc", "--out", out, "--seed", "3"]) == 0
@@ -193,8 +199,11 @@ def test_bc_and_ppo_go_to_the_baselines_trainers(datasets_path, tmp_path, capsys
             {"timesteps": 50, "seed": 0, "env_kwargs": {"max_speed": 30}, "progress": True},
         ),
     ]
+    assert "PPO ran 64 env steps: whole rollouts, at least the 50 asked" in capsys.readouterr().out
     assert main(["train", "--algo", "ppo", "--out", out]) == 2
     assert "needs --env" in capsys.readouterr().err
+    assert main([*argv, "a-v0"]) == 2  # PPO would ignore the dataset
+    assert "--algo ppo learns from the env's reward, not from datasets" in capsys.readouterr().err
     assert main(["train", "a-v0", "--algo", "bc", "--out", out, "--env-kwarg", "max_speed=30"]) == 2
     assert "--env-kwarg is for --algo ppo only" in capsys.readouterr().err
     monkeypatch.undo()

@@ -68,6 +68,10 @@ def test_train_recognize_and_evaluate_a_context_agent(datasets_path, tmp_path, c
     agent_file = tmp_path / "contexts.json.gz"
     argv = ["train", "load-v0", "unload-v0", "--algo", "psl-contexts", "--out", str(agent_file)]
     assert main(argv) == 0
+    printed = capsys.readouterr().out  # as for one library: Table 1's figures, per context
+    assert "context load-v0\n  training events" in printed and "upper layer       0" in printed
+    agent_file.unlink()
+    assert main([*argv, "--json"]) == 0
     trained = json.loads(capsys.readouterr().out)
     assert set(trained["contexts"]) == {"load-v0", "unload-v0"} and trained["upper_size"] == 0
     agent = ContextAgent.load(agent_file)

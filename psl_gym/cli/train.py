@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 from typing import Any
 
 from psl_gym.agents.contexts import DEFAULT_FRACTION, LENGTHS, MAX_FRACTION
@@ -32,6 +33,18 @@ from psl_gym.cli.common import (
 from psl_gym.errors import InputError
 from psl_gym.experiments import training
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
+
+
+def print_baseline(args: argparse.Namespace, training: dict[str, Any]) -> None:
+    """What a BC or PPO training run did: its ``training`` record, as JSON or a line."""
+    if args.json:
+        print(json.dumps({"out": args.out, "algo": args.algo, **training}, default=str))
+        return
+    name = args.algo.upper()
+    steps = training.get("timesteps")
+    if args.algo == "ppo" and steps is not None and steps != args.timesteps:
+        print(f"PPO ran {steps} env steps: whole rollouts, at least the {args.timesteps} asked")
+    print(f"saved {name} agent to {args.out}")
 
 
 def format_statistics(stats: dict[str, Any]) -> str:
@@ -156,6 +169,11 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--algo {args.algo} needs at least one DATASET_ID")
     if args.algo == "ppo" and not args.env:
         raise CommandError("--algo ppo needs --env ENV_ID")
+    if args.algo == "ppo" and args.datasets:  # it would ignore them
+        raise CommandError(
+            "--algo ppo learns from the env's reward, not from datasets: drop "
+            f"{' '.join(args.datasets)} (--algo bc learns from them)"
+        )
     check_distinct_datasets([*args.datasets, *args.composite])
     if args.composite and args.algo != "psl-contexts":
         raise CommandError("--composite for --algo psl-contexts only")
@@ -174,11 +192,9 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--env-kwarg is for --algo ppo only, not --algo {args.algo}")
     with user_errors():
         if args.algo == "bc":
-            training.train_bc(args.datasets, args.out, seed=args.seed)
-            print(f"saved BC agent to {args.out}")
-            return 0
+            baseline = training.train_bc(args.datasets, args.out, seed=args.seed)
         if args.algo == "ppo":
-            training.train_ppo(
+            baseline = training.train_ppo(
                 args.env,
                 args.out,
                 timesteps=args.timesteps,
@@ -186,7 +202,8 @@ def run(args: argparse.Namespace) -> int:
                 env_kwargs=dict(args.env_kwarg),
                 progress=not args.no_progress,
             )
-            print(f"saved PPO agent to {args.out}")
+        if args.algo in ("bc", "ppo"):
+            print_baseline(args, baseline.training)
             return 0
         try:
             encoder = EventEncoder(args.medium_threshold, args.close_threshold, args.hysteresis)
@@ -206,7 +223,15 @@ def run(args: argparse.Namespace) -> int:
             agent = train_contexts(
                 args.datasets, args.composite, args.out, **libraries, **switching
             )
-            print(json.dumps({"out": args.out, **agent.statistics()}, default=str))
+            stats = agent.statistics()
+            if args.json:
+                print(json.dumps({"out": args.out, **stats}, default=str))
+            else:
+                for name, context_stats in stats["contexts"].items():
+                    print(f"context {name}")
+                    print(textwrap.indent(format_statistics(context_stats), "  "))
+                print(f"upper layer       {stats['upper_size']} hypotheses")
+                print(f"saved two-layer PSL agent to {args.out}")
             return 0
         agent = training.train_psl(args.datasets, args.out, env_id=args.env, **libraries)
     stats = agent.statistics()
