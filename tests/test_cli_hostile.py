@@ -60,6 +60,18 @@ def test_every_option_of_every_subcommand_has_a_help_text(command):
         assert action.help.strip(), f"{command} {name}"
 
 
+def test_the_command_list_gives_each_commands_first_sentence_whole(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    listing = " ".join(capsys.readouterr().out.split())
+    (subparsers,) = [
+        a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)
+    ]
+    for choice in subparsers._choices_actions:  # cut at a line end, some ended in a comma
+        assert choice.help.endswith(".") and choice.help.replace("%%", "%") in listing, choice.dest
+    assert "Markov model on event sequences (paper Fig. 3)." in listing
+
+
 def test_version_prints_the_package_version(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["--version"])

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import re
 import signal
 import sys
 import threading
@@ -68,7 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name)
-        summary = (module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else ""
+        paragraph = " ".join((module.__doc__ or "").strip().split("\n\n")[0].split())
+        summary = re.split(r"(?<!Fig)\.\s", paragraph + " ")[0] + "."  # its first sentence
+        summary = summary.replace("%", "%%")  # argparse formats help strings with %
         sub = subparsers.add_parser(
             name,
             help=summary,
