@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -445,6 +446,75 @@ def test_psl_gym_evaluate_drives_the_serial_env_unchanged(
     report = json.loads(capsys.readouterr().out)
     assert report["env_id"] == "KheperaSerial-v0" and report["per_episode"][0]["steps"] == 8
     assert simulated_robot.requests[-1] == b"D,0,0"
+
+
+class Terminal:
+    """A command run with a pseudo-terminal as its stdin, as a person at a terminal runs it."""
+
+    def __init__(self, argv, env=None):
+        self.master, slave = os.openpty()
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "psl_gym", *argv],
+            stdin=slave,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env={**os.environ, **(env or {})},
+        )
+        os.close(slave)
+        self.err = b""
+
+    def wait_for(self, text, timeout_s=20.0):
+        """Read stderr until ``text`` has come (False if the process ended or time ran out)."""
+        deadline = time.monotonic() + timeout_s
+        while text.encode() not in self.err and time.monotonic() < deadline:
+            if select.select([self.process.stderr], [], [], 0.1)[0]:
+                chunk = os.read(self.process.stderr.fileno(), 4096)
+                if not chunk:
+                    return False
+                self.err += chunk
+        return text.encode() in self.err
+
+    def close(self):
+        self.process.kill()
+        self.process.wait()
+        os.close(self.master)
+
+
+def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(psl_agent, robot, tmp_path):
+    """Nothing on the robot can put it back at the start: a person does, between episodes."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    kwargs = [f"port={robot.port}", "max_episode_steps=3", f"stage_duration_s={STAGE_S}"]
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "2"]
+    terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
+    try:
+        assert terminal.wait_for("episode 1 of 2: place the robot at the start")
+        assert b"N" not in robot.requests  # not reset yet: it waits
+        os.write(terminal.master, b"\n")
+        assert terminal.wait_for("episode 2 of 2: place the robot at the start")
+        assert robot.requests.count(b"N") == 4  # the first episode's reset and 3 steps
+        os.write(terminal.master, b"\n")
+        out, _ = terminal.process.communicate(timeout=20)
+    finally:
+        terminal.close()
+    assert terminal.process.returncode == 0
+    assert robot.requests.count(b"N") == 8 and b"2 episodes\n" in out  # no seed for the robot
+
+
+def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(psl_agent, robot, tmp_path):
+    """Recording defers Ctrl-C to a safe point: the prompt must not wait for Enter first."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
+    argv += ["--episodes", "2", "--no-progress", f"--env-kwarg=port={robot.port}"]
+    terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
+    try:
+        assert terminal.wait_for("episode 1 of 2: place the robot at the start")
+        terminal.process.send_signal(signal.SIGINT)
+        assert terminal.process.wait(timeout=10) == 130
+    finally:
+        terminal.close()
+    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
 
 
 def test_teleop_over_the_serial_env_records_a_minari_dataset(robot, tmp_path, monkeypatch):

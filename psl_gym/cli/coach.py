@@ -1,12 +1,13 @@
 """Coach an agent: it drives, asks for help where its predictions fail, the teacher takes over,
 and PSL learns the teacher's stages on line.
 
-``psl-gym coach KheperaLoad-v0 --agent load.agent.json.gz --out coached.agent.json.gz
---episodes 5 --dataset psl-gym/load/coached-v0`` plays 5 episodes (seeds 0, 1, ...) with the
-scripted teacher (``--teacher teacher``), which takes over where the agent asks (its familiarity
-below ``--help-threshold``) or where it sees the robot against a wall or stuck, and hands back
-once the agent is familiar again. ``--teacher keyboard``: hold tab to take over and steer with
-the teleop keys, release tab to hand back, escape to stop (works on ``KheperaSerial-v0``).
+``psl-gym coach KheperaLoad-v0 --agent load.agent.json.gz --out coached.agent.json.gz --episodes
+5 --dataset psl-gym/load/coached-v0`` plays 5 episodes (on the development layouts of
+``evaluate``, unless ``--seed``) with the scripted teacher (``--teacher teacher``), which takes
+over where the agent asks (its familiarity below ``--help-threshold``) or where it sees the
+robot against a wall or stuck, and hands back once the agent is familiar again. ``--teacher
+keyboard``: hold tab to take over and steer with the teleop keys, release tab to hand back,
+escape to stop (works on ``KheperaSerial-v0``).
 
 The agent file ``--out`` is saved after every episode; the episodes go to the Minari dataset
 ``--dataset`` (who drove each step: ``infos["driver"]``). Ctrl-C stops after the current step:
@@ -28,7 +29,9 @@ import sys
 from psl_gym.cli.common import (
     CommandError,
     add_env_kwargs_argument,
+    default_seed,
     episodes_argument,
+    placement_prompt,
     seed_argument,
     user_errors,
 )
@@ -46,7 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--teacher", choices=("teacher", "keyboard"), default="teacher", help="who takes over"
     )
-    parser.add_argument("--seed", type=seed_argument, default=0, help="seed of the first episode")
+    parser.add_argument(
+        "--seed",
+        type=seed_argument,
+        default=None,
+        help="seed of the first episode (default: the task's development layouts of set 0)",
+    )
     parser.add_argument("--dataset", metavar="ID", help="record the episodes to this dataset")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     parser.add_argument(
@@ -93,13 +101,14 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             episodes=args.episodes,
             teacher=args.teacher,
-            seed=args.seed,
+            seed=default_seed(args.env_id) if args.seed is None else args.seed,
             dataset_id=args.dataset,
             help_threshold=args.help_threshold,
             max_takeover_s=args.max_takeover,
             env_kwargs=dict(args.env_kwarg),
             overwrite=args.overwrite,
             any_env=args.any_env,
+            before_episode=placement_prompt(args.env_id, args.episodes),
         )
     if not report["tested"]:
         print(

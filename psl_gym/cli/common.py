@@ -5,11 +5,51 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-from collections.abc import Iterator
-from typing import Any
+import select
+import sys
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any
 
 from psl_gym.envs.hardware.protocol import KheperaError
 from psl_gym.errors import FileFormatError, InputError
+
+if TYPE_CHECKING:
+    from psl_gym.data.episodes import BeforeEpisode
+
+
+def default_seed(env_id: str) -> int:
+    """The first development layout of set 0 for a psl-gym task; 0 for any other env. The
+    default ``--seed`` where an agent plays: ``record --seed 0`` made the demonstrations."""
+    from psl_gym.experiments import protocol
+
+    if env_id not in protocol.TASKS:
+        return 0
+    return protocol.layout_seeds(env_id, 0, 1, kind="development")[0]
+
+
+def placement_prompt(env_id: str, episodes: int) -> BeforeEpisode | None:
+    """For the real robot with a person at the terminal: before each episode, wait for Enter
+    while they place the robot at the start (nothing on the robot can). None otherwise."""
+    from psl_gym.agents.loading import REAL_ROBOT_ENV_ID
+
+    if env_id != REAL_ROBOT_ENV_ID or not sys.stdin.isatty():
+        return None
+
+    def wait_for_enter(index: int, check: Callable[[], None]) -> None:
+        print(
+            f"episode {index + 1} of {episodes}: place the robot at the start, then press Enter "
+            "(Ctrl-C stops)",
+            file=sys.stderr,
+            flush=True,
+        )
+        # Polled, not input(): under DeferredInterrupts a Ctrl-C only sets a flag, and input()
+        # would go on waiting for Enter; check() raises it here, where nothing is half written.
+        while not select.select([sys.stdin], [], [], 0.25)[0]:
+            check()
+        sys.stdin.readline()
+        check()
+
+    return wait_for_enter
 
 
 class CommandError(Exception):

@@ -26,10 +26,13 @@ import argparse
 import json
 from typing import Any
 
+from psl_gym.agents.loading import REAL_ROBOT_ENV_ID
 from psl_gym.cli.common import (
     CommandError,
     add_env_kwargs_argument,
+    default_seed,
     episodes_argument,
+    placement_prompt,
     seed_argument,
     user_errors,
 )
@@ -50,15 +53,17 @@ def format_report(report: dict[str, Any]) -> str:
     phases = ", ".join(
         f"{phase} {count}/{episodes}" for phase, count in report["phases_reached"].items()
     )
+    where_asked = ", ".join(f"{phase} {count}" for phase, count in report["help_phases"].items())
+    # a seed places a simulated robot; the real one stands where a person put it
+    seeded = "" if report["env_id"] == REAL_ROBOT_ENV_ID else f" from seed {report['seed']}"
     return "\n".join(
         [
-            f"{report['env_id']}: {report['agent']}, {episodes} episodes "
-            f"from seed {report['seed']}",
+            f"{report['env_id']}: {report['agent']}, {episodes} episodes{seeded}",
             f"success rate      {100 * report['success_rate']:.0f} % "
             f"({report['successes']}/{episodes})",
             f"stuck (help)      {report['stuck_episodes']}",
             f"asked for help    {report['help_requests']} times in "
-            f"{report['help_episodes']} episodes {report['help_phases'] or ''}".rstrip(),
+            f"{report['help_episodes']} episodes" + (f" ({where_asked})" if where_asked else ""),
             f"collisions        {report['collisions']} "
             f"(in {report['episodes_with_collisions']} episodes)",
             f"mean steps        {mean_steps:.0f} ({mean_steps * STAGE_DURATION_S:.1f} s)",
@@ -66,15 +71,6 @@ def format_report(report: dict[str, Any]) -> str:
             f"phases reached    {phases}",
         ]
     )
-
-
-def default_seed(env_id: str) -> int:
-    """The first development layout of set 0 for a psl-gym task; 0 for any other env."""
-    from psl_gym.experiments import protocol
-
-    if env_id not in protocol.TASKS:
-        return 0
-    return protocol.layout_seeds(env_id, 0, 1, kind="development")[0]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -131,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
             stuck_after_s=args.stuck_after,
             progress=not (args.no_progress or args.json),
             any_env=args.any_env,
+            before_episode=placement_prompt(args.env_id, args.episodes),
         )
     if args.json:
         compact = {

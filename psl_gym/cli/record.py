@@ -16,6 +16,7 @@ from psl_gym.agents.loading import TEACHER
 from psl_gym.cli.common import (
     add_env_kwargs_argument,
     episodes_argument,
+    placement_prompt,
     seed_argument,
     user_errors,
 )
@@ -57,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
                 env_kwargs=dict(args.env_kwarg),
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
+                before_episode=placement_prompt(args.env_id, args.episodes),
             )
         except RecordingInterrupted as interrupted:
             print(interrupted, file=sys.stderr)  # what the dataset kept

@@ -18,6 +18,10 @@ import numpy as np
 
 from psl_gym.errors import interrupt_for
 
+# Called before each episode's reset with the episode's index and a ``check()`` that raises a
+# deferred Ctrl-C: where a person places the robot by hand (the real one), they do it then.
+BeforeEpisode = Callable[[int, Callable[[], None]], None]
+
 
 def _stack_infos(infos: Sequence[dict]) -> dict[str, Any]:
     """Per-step info dicts -> one dict of arrays (Minari's layout), nested dicts kept nested.

@@ -129,7 +129,7 @@ def format_table(rows: Sequence[Mapping[str, Any]], *, budget: Budget) -> str:
     lines += [
         "",
         f"BC: {budget.bc_gradient_steps} gradient steps; PPO: {budget.ppo_timesteps} env steps; "
-        f"BC and PPO evaluated on {budget.eval_episodes} test layouts (demonstration set 0's). "
+        f"every method evaluated on {budget.eval_episodes} test layouts (demonstration set 0's). "
         f"Training times: wall clock on {os.cpu_count()} cores, dataset reading included.",
     ]
     return "\n".join(lines)

@@ -50,7 +50,7 @@ from psl_gym.agents.loading import (
 )
 from psl_gym.agents.psl_agent import EnvMemory, PSLAgent
 from psl_gym.data.datasets import DatasetWriter, check_dataset_id
-from psl_gym.data.episodes import DeferredInterrupts, EpisodeRecorder
+from psl_gym.data.episodes import BeforeEpisode, DeferredInterrupts, EpisodeRecorder
 from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds, normalized_action
 from psl_gym.errors import FileFormatError, InputError
 from psl_gym.experiments.evaluation import StuckDetector
@@ -347,6 +347,7 @@ def coach_agent(
     overwrite: bool = False,
     seeds: Sequence[int] | None = None,
     any_env: bool = False,
+    before_episode: BeforeEpisode | None = None,
 ) -> dict[str, Any]:
     """Coach the agent of ``agent_path`` for ``episodes`` episodes (seeds ``seed``, ...) and save
     what it learned to ``out`` after every episode; record them to ``dataset_id`` if given.
@@ -358,6 +359,8 @@ def coach_agent(
     ``out`` is written with the agent as loaded once the coach and the dataset are ready, so
     a path that cannot be written fails before any coaching, and a run refused before then
     leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
+    ``before_episode(index, check)`` runs before each episode's reset (the real robot: a person
+    places it).
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -404,7 +407,9 @@ def coach_agent(
                 )
             agent.save(out)  # a path that cannot be written fails now, before any coaching
             saved = True
-            for episode_seed in seeds:
+            for index, episode_seed in enumerate(seeds):
+                if before_episode is not None:
+                    before_episode(index, interrupts.check)
                 episode = coach_episode(
                     env,
                     agent,

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from psl_gym.agents.loading import make_env_and_policy
+from psl_gym.data.episodes import BeforeEpisode
 from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.envs.world.geometry import angle_difference
 from psl_gym.errors import InputError
@@ -141,6 +142,7 @@ def evaluate_policy_on_env(
     stuck_after_s: float = STUCK_AFTER_S,
     progress: bool = False,
     any_env: bool = False,
+    before_episode: BeforeEpisode | None = None,
 ) -> dict[str, Any]:
     """Play ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) and summarise them.
 
@@ -150,7 +152,8 @@ def evaluate_policy_on_env(
     ``collisions``, ``mean_steps``, ``phases_reached`` (phase -> episodes that reached it) and
     ``per_episode`` (each with its ``poses``, for trajectory plots, and for a two-layer agent
     ``contexts``: the active context of every step; else None). ``any_env``: run an agent
-    on an env it was not trained on (``loading.check_agent_env``).
+    on an env it was not trained on (``loading.check_agent_env``). ``before_episode(index,
+    check)`` runs before each episode's reset (the real robot: a person places it).
     """
     from tqdm import tqdm
 
@@ -171,6 +174,8 @@ def evaluate_policy_on_env(
             detector = StuckDetector(stuck_after_s)
             before = getattr(agent, "no_match_count", None)  # PSL agents count fallbacks
             helps = HelpWatcher(agent)
+            if before_episode is not None:
+                before_episode(index, lambda: None)  # Ctrl-C raises where it comes
             recorder = run_episode(
                 env,
                 watched,

@@ -6,7 +6,7 @@ from typing import Any
 
 from psl_gym.agents.loading import TEACHER, make_env_and_policy
 from psl_gym.data.datasets import DatasetWriter, check_dataset_id
-from psl_gym.data.episodes import DeferredInterrupts, run_episode
+from psl_gym.data.episodes import BeforeEpisode, DeferredInterrupts, run_episode
 from psl_gym.errors import InputError, Terminated
 
 
@@ -21,6 +21,7 @@ def record_dataset(
     overwrite: bool = False,
     progress: bool = True,
     any_env: bool = False,
+    before_episode: BeforeEpisode | None = None,
 ) -> Any:
     """Record ``episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) as a Minari dataset.
 
@@ -30,8 +31,9 @@ def record_dataset(
     Ctrl-C or SIGTERM takes effect after the current step (never inside a save) and raises
     :class:`RecordingInterrupted`, whose message says what was kept: a new dataset keeps its
     completed episodes; an ``overwrite`` leaves the old dataset as it was and discards the new
-    episodes. ``any_env``: let an
-    agent drive an env it was not trained on (``loading.check_agent_env``).
+    episodes. ``any_env``: let an agent drive an env it was not trained on
+    (``loading.check_agent_env``). ``before_episode(index, check)`` runs before each episode's
+    reset (the real robot: a person places it).
     """
     from tqdm import tqdm
 
@@ -47,10 +49,12 @@ def record_dataset(
             writer = DatasetWriter(dataset_id, env, overwrite=overwrite, algorithm_name=name)
             try:
                 seeds = range(seed, seed + episodes)
-                for episode_seed in tqdm(
-                    seeds, desc=dataset_id, unit="episode", disable=not progress
+                for index, episode_seed in enumerate(
+                    tqdm(seeds, desc=dataset_id, unit="episode", disable=not progress)
                 ):
                     interrupts.check()
+                    if before_episode is not None:
+                        before_episode(index, interrupts.check)
                     writer.add(run_episode(env, policy, seed=episode_seed, stop=interrupts.stop))
                 interrupts.check()
             except KeyboardInterrupt as interrupt:

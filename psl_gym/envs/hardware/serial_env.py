@@ -186,7 +186,8 @@ def _shut_down(driver: KheperaDriver, hooks: tuple[_SignalAsInterrupt, ...]) -> 
 
 
 class KheperaSerialEnv(gym.Env):
-    """
+    """The real Khepera II on its serial line, behind the simulated tasks' spaces.
+
     ## Description
 
     The real Khepera II, driven over its serial line (K-Team SerCom, docs/serial-protocol.md) with
