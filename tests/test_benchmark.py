@@ -146,6 +146,21 @@ def test_a_ray_address_that_does_not_answer_is_a_clear_error_and_writes_nothing(
     assert not out.exists()
 
 
+def test_ray_auto_with_no_cluster_says_what_psl_gym_takes(monkeypatch, tmp_path, capsys):
+    ray = pytest.importorskip("ray")
+
+    def no_cluster(**options):  # what ray.init(address="auto") raises where none runs
+        raise ConnectionError(
+            "Could not find any running Ray instance. Please specify the one "
+            "to connect to by setting `--address` flag"
+        )
+
+    monkeypatch.setattr(ray, "init", no_cluster)
+    argv = ["benchmark", protocol.UNLOAD, "--agent", "teacher", "--sets", "1", "--rollouts", "1"]
+    assert main([*argv, "--ray", "auto", "--no-progress"]) == 2
+    assert "start one with `ray start --head`, or give --ray alone" in capsys.readouterr().err
+
+
 def test_an_interrupted_run_keeps_what_finished_and_says_it_is_partial(monkeypatch, tmp_path):
     real_run_job = bench.run_job
     calls = []

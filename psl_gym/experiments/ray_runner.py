@@ -74,7 +74,11 @@ def _start(ray: Any, address: str | None) -> None:
             ray.init(num_cpus=os.cpu_count() or 1, **options)
     except (ValueError, ConnectionError, RuntimeError) as exc:  # e.g. no ray[client]
         where = address or "a local instance"
-        raise InputError(f"cannot start or reach Ray at {where}: {exc}") from None
+        # Ray's own advice names its CLI's --address flag; say what psl-gym takes instead
+        hint = ""
+        if address == "auto":
+            hint = " (none runs here: start one with `ray start --head`, or give --ray alone)"
+        raise InputError(f"cannot start or reach Ray at {where}: {exc}{hint}") from None
 
 
 def _run(
