@@ -34,12 +34,17 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM (``kill``, a service manager, a batch system's time limit), raised as a
     ``KeyboardInterrupt`` so that every Ctrl-C cleanup (motors stopped, datasets consistent)
     runs for it too; the command line exits 143 for it, 130 for Ctrl-C. The real robot's env
-    raises it for SIGHUP too (the terminal gone), so that its motors are stopped."""
+    raises it for SIGHUP too (the terminal gone), so that its motors are stopped; ``signum``
+    says which signal came."""
+
+    signum: int = signal.SIGTERM
 
 
 def interrupt_for(signum: int) -> KeyboardInterrupt:
     """The exception a signal becomes: :class:`Terminated` for SIGTERM and SIGHUP, else
     Ctrl-C's."""
     if signum in (signal.SIGTERM, getattr(signal, "SIGHUP", signal.SIGTERM)):
-        return Terminated(f"signal {signal.Signals(signum).name}")
+        terminated = Terminated(f"signal {signal.Signals(signum).name}")
+        terminated.signum = signum
+        return terminated
     return KeyboardInterrupt()

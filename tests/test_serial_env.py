@@ -517,6 +517,25 @@ def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(psl_agent, rob
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
 
 
+def test_sighup_to_a_command_driving_the_robot_stops_it_and_exits_129(psl_agent, robot, tmp_path):
+    """The terminal (or the ssh session) that ran the command is gone."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
+    kwargs = [f"port={robot.port}", f"stage_duration_s={STAGE_S}"]
+    terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
+    try:
+        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
+        os.write(terminal.master, b"\n")
+        assert robot.wait_for(lambda r: r.requests.count(b"N") > 3, timeout_s=20.0)
+        terminal.process.send_signal(signal.SIGHUP)
+        assert terminal.process.wait(timeout=10) == 129
+        assert terminal.wait_for("psl-gym evaluate: terminated (SIGHUP)")
+    finally:
+        terminal.close()
+    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
+
+
 def test_teleop_over_the_serial_env_records_a_minari_dataset(robot, tmp_path, monkeypatch):
     pygame = pytest.importorskip("pygame", reason="pygame is not installed")
     from psl_gym.data.datasets import DatasetWriter, load_dataset

@@ -7,7 +7,8 @@ imported only to build the parser, and import heavy libraries inside ``run``.
 Ctrl-C and SIGTERM (a service manager, ``kill``, a batch system's time limit) stop a command the
 same way: ``KeyboardInterrupt`` unwinds it, so motors are stopped and datasets keep every
 completed episode; the exit status is 130 for Ctrl-C and 143 (128 + 15) for SIGTERM, as a shell
-reports a process those signals killed.
+reports a process those signals killed. While the real robot's env is open, SIGHUP (the terminal
+gone) does the same, with status 129.
 """
 
 from __future__ import annotations
@@ -38,7 +39,6 @@ COMMANDS: dict[str, str] = {
     "virtual-robot": "psl_gym.cli.virtual_robot",
 }
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
-EXIT_TERMINATED = 128 + signal.SIGTERM
 
 
 def package_version() -> str:
@@ -115,9 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             except CommandError as exc:
                 print(f"{command}: {exc}", file=sys.stderr)
                 return 2
-    except Terminated:
-        print(f"{command}: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_TERMINATED
+    except Terminated as terminated:  # SIGTERM, or SIGHUP where the real robot's env is open
+        print(f"{command}: terminated ({signal.Signals(terminated.signum).name})", file=sys.stderr)
+        return 128 + terminated.signum
     except KeyboardInterrupt:
         print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
