@@ -52,8 +52,8 @@ def test_backspace_discards_and_escape_quits_without_saving(session):
     press(pygame.K_DOWN)
     session.step()
     press(pygame.K_BACKSPACE)
-    session.step()  # a new episode, stopped: the command resets
-    assert len(session.recorder) == 1 and session.command == "stop"
+    session.step()  # a new episode, stopped: the command resets, and nothing is recorded
+    assert len(session.recorder) == 0 and session.command == "stop"
     press(pygame.K_ESCAPE)
     assert not session.step()
     assert session.writer.episodes == 0 and not dataset_exists("keys-v0")
@@ -71,6 +71,27 @@ def test_an_episode_that_ends_by_itself_is_kept_and_the_next_seed_starts(session
     assert metadata["seed"] == 3
 
 
+def test_nothing_is_recorded_before_the_first_command_key(session):
+    """A person takes a moment before the first key (on the real robot, to put it at the
+    start): those stages are no demonstration, and the env is not stepped."""
+    steps = []
+    real_step = session.env.step
+    session.env.step = lambda action: steps.append(action) or real_step(action)
+    press(pygame.K_SPACE)  # stop is no start
+    for _ in range(5):
+        assert session.step()
+    assert len(session.recorder) == 0 and not steps
+    press(pygame.K_UP)
+    session.step()
+    session.step()
+    assert len(session.recorder) == 2 and len(steps) == 2
+    press(pygame.K_RETURN, pygame.K_ESCAPE)
+    session.step()
+    episode = load_dataset("keys-v0")[0]
+    np.testing.assert_allclose(episode.actions, [COMMANDS["forward"]] * 2)
+    assert episode.observations.shape[0] == 3  # the start, read at the first key, and 2 steps
+
+
 def test_every_command_has_a_key():
     assert set(KEY_COMMANDS.values()) == set(COMMANDS)
     assert all(-1 <= v <= 1 for pair in COMMANDS.values() for v in pair)
@@ -81,7 +102,7 @@ def test_the_teleop_command_records_until_the_episodes_are_kept(datasets_path, c
 
     monkeypatch.setattr(teleop, "check_display", lambda pygame: None)  # the dummy driver: tests
     pygame.display.init()
-    press(pygame.K_UP, pygame.K_RETURN)
+    press(pygame.K_UP)  # driven until the stand-in env's time limit ends (and keeps) it
     status = main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1", "--fps", "0"])
     assert status == 0 and "kept 1 episodes" in capsys.readouterr().out
     assert load_dataset("cli-v0").total_episodes == 1
@@ -146,7 +167,7 @@ def test_ctrl_c_in_teleop_says_what_the_dataset_kept(datasets_path, capsys, monk
 
     monkeypatch.setattr(teleop, "check_display", lambda pygame: None)  # the dummy driver: tests
     pygame.display.init()
-    press(pygame.K_UP, pygame.K_RETURN)
+    press(pygame.K_UP)  # driven until the stand-in env's time limit ends (and keeps) it
     assert main(["teleop", FAKE_ID, "--dataset", "cli-v0", "--episodes", "1", "--fps", "0"]) == 0
     capsys.readouterr()
 

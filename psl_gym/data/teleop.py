@@ -7,10 +7,13 @@ same commands):
     up / w  forward      s  slow        left / right  turn      a / d  spin left / right
     down    back         space  stop
 
-Return ends the episode and keeps it; backspace throws the running episode away and starts
-again; escape (or closing the window) quits, dropping the unfinished episode. An episode that
-ends by itself (task done, time limit) is saved and the next one starts with the next seed.
-Every kept episode goes to the Minari dataset at once, so quitting loses nothing kept.
+An episode starts at the first command key other than stop: until then nothing is recorded, so
+you can take your time (and, on the real robot, put it at the start: its first observation is
+read at that key). Return ends the episode and keeps it; backspace throws the running episode
+away and starts again; escape (or closing the window) quits, dropping the unfinished episode.
+An episode that ends by itself (task done, time limit) is saved and the next one starts with
+the next seed. Every kept episode goes to the Minari dataset at once, so quitting loses nothing
+kept.
 
 Without a display SDL opens a window no one sees and the session waits for keys forever, so the
 command first asks :func:`no_display_reason`; :class:`TeleopSession` itself runs on SDL's dummy
@@ -85,13 +88,18 @@ class TeleopSession:
         self._start_episode()
 
     def _start_episode(self) -> None:
+        """Reset, to show where the episode starts; recording waits for the first key."""
+        self.command = "stop"
+        self.started = False
+        self._reset()
+        self._draw()
+
+    def _reset(self) -> None:
         from psl_gym.data.episodes import EpisodeRecorder
 
-        self.command = "stop"
         self.recorder = EpisodeRecorder(seed=self.seed)
         observation, info = self.env.reset(seed=self.seed)
         self.recorder.start(observation, info)
-        self._draw()
 
     def _end_episode(self, keep: bool) -> None:
         if keep and len(self.recorder) > 0:
@@ -129,15 +137,27 @@ class TeleopSession:
             self.handle(event)
             if not self.running:
                 return False
+        if not self.started:
+            if self.command == "stop":  # no key yet: nothing to record
+                self._draw()
+                self._tick()
+                return self.running
+            # The first key: the start is read now. The same seed gives a simulated env the
+            # start it showed; the real robot is read where the person has put it.
+            self._reset()
+            self.started = True
         action = np.asarray(COMMANDS[self.command], dtype=np.float32)
         observation, reward, terminated, truncated, info = self.env.step(action)
         self.recorder.add_step(action, observation, reward, terminated, truncated, info)
         self._draw()
         if terminated or truncated:
             self._end_episode(keep=True)
+        self._tick()
+        return self.running
+
+    def _tick(self) -> None:
         if self.fps:
             self.clock.tick(self.fps)
-        return self.running
 
     def run(self) -> int:
         """Run until the teacher quits (or ``max_episodes`` are kept); returns episodes kept."""
@@ -157,8 +177,9 @@ class TeleopSession:
         if self.window is None:
             self.window = pygame.display.set_mode(surface.get_size())
         self.window.blit(surface, (0, 0))
+        command = self.command if self.started else "press a command key to start"
         pygame.display.set_caption(
-            f"psl-gym teleop: {self.command} | kept {self.writer.episodes} | "
+            f"psl-gym teleop: {command} | kept {self.writer.episodes} | "
             "return keep, backspace discard, escape quit"
         )
         pygame.display.flip()
