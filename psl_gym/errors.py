@@ -30,12 +30,18 @@ class NotARegularFileError(OSError):
         self.kind = kind
 
 
+# What ends a program as SIGTERM does: SIGTERM (kill, timeout, supervisors) and SIGHUP (the
+# terminal or ssh session that ran it gone). Windows has SIGTERM only.
+TERMINATING_SIGNALS: tuple[int, ...] = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
+
+
 class Terminated(KeyboardInterrupt):
-    """SIGTERM (``kill``, a service manager, a batch system's time limit), raised as a
-    ``KeyboardInterrupt`` so that every Ctrl-C cleanup (motors stopped, datasets consistent)
-    runs for it too; the command line exits 143 for it, 130 for Ctrl-C. The real robot's env
-    raises it for SIGHUP too (the terminal gone), so that its motors are stopped; ``signum``
-    says which signal came."""
+    """SIGTERM (``kill``, a service manager, a batch system's time limit) or SIGHUP (the
+    terminal gone), raised as a ``KeyboardInterrupt`` so that every Ctrl-C cleanup (motors
+    stopped, datasets consistent) runs for it too; ``signum`` says which came. The command line
+    exits 128 + ``signum`` for it (143, 129), 130 for Ctrl-C."""
 
     signum: int = signal.SIGTERM
 
@@ -43,7 +49,7 @@ class Terminated(KeyboardInterrupt):
 def interrupt_for(signum: int) -> KeyboardInterrupt:
     """The exception a signal becomes: :class:`Terminated` for SIGTERM and SIGHUP, else
     Ctrl-C's."""
-    if signum in (signal.SIGTERM, getattr(signal, "SIGHUP", signal.SIGTERM)):
+    if signum in TERMINATING_SIGNALS:
         terminated = Terminated(f"signal {signal.Signals(signum).name}")
         terminated.signum = signum
         return terminated

@@ -390,6 +390,12 @@ def test_keyboard_tab_takes_over_and_releasing_it_hands_back(datasets_path):
         np.testing.assert_allclose(coach.act(np.zeros(8)), [1.0, 1.0])
         post(pygame.KEYUP, pygame.K_TAB)
         assert coach.holds() is False
+        post(pygame.KEYDOWN, pygame.K_LEFT, pygame.K_TAB)  # the key just before tab, one stage
+        assert coach.wants_control({})
+        coach.take_over()
+        np.testing.assert_allclose(coach.act(np.zeros(8)), COMMANDS["turn left"])
+        post(pygame.KEYUP, pygame.K_TAB)
+        assert coach.holds() is False
         coach.take_over()  # the agent asks with tab up: the robot stops until a key is pressed
         np.testing.assert_allclose(coach.act(np.zeros(8)), [0.0, 0.0])
         post(pygame.KEYDOWN, pygame.K_ESCAPE)

@@ -1,5 +1,6 @@
 """``KheperaSerial-v0`` against the virtual robot through a real pseudo-terminal."""
 
+import fcntl
 import json
 import math
 import os
@@ -7,6 +8,7 @@ import select
 import signal
 import subprocess
 import sys
+import termios
 import textwrap
 import threading
 import time
@@ -301,6 +303,11 @@ NEVER_CLOSES_SCRIPT = textwrap.dedent(
 )
 
 
+def _signals_as_a_shell_leaves_them():
+    """A child's SIGHUP as a shell starts it (``nohup pytest`` would hand down SIG_IGN)."""
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
 # Ctrl-C, SIGTERM as kill, timeouts and supervisors send, SIGHUP as a lost terminal sends.
 SIGNALS = pytest.mark.parametrize(
     "signal_number",
@@ -311,19 +318,20 @@ SIGNALS = pytest.mark.parametrize(
 
 @SIGNALS
 def test_a_signal_to_a_program_that_never_closes_stops_the_motors(robot, signal_number):
-    process = subprocess.Popen(
+    with subprocess.Popen(
         [sys.executable, "-c", NEVER_CLOSES_SCRIPT, robot.port],
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
         text=True,
-    )
-    try:
-        assert process.stdout.readline().strip() == "driving"
-        assert robot.wait_for(lambda r: r.last_speed_command == (10, 10), timeout_s=5.0)
-        process.send_signal(signal_number)
-        assert process.wait(timeout=10) != 0
-    finally:
-        process.kill()
+        preexec_fn=_signals_as_a_shell_leaves_them,
+    ) as process:
+        try:
+            assert process.stdout.readline().strip() == "driving"
+            assert robot.wait_for(lambda r: r.last_speed_command == (10, 10), timeout_s=5.0)
+            process.send_signal(signal_number)
+            assert process.wait(timeout=10) != 0
+        finally:
+            process.kill()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
     assert _stopped(robot) and robot.world.wheel_speeds == (0, 0)
 
@@ -343,18 +351,18 @@ def test_a_signal_while_connecting_still_tries_to_stop_the_robot(robot, signal_n
     """The robot may be driving from an earlier session: a signal during the handshake (which
     may last (1 + retries) timeouts) must not end the process without a D,0,0."""
     robot.inject(drop_replies=100)
-    process = subprocess.Popen(
+    with subprocess.Popen(
         [sys.executable, "-c", CONNECTS_SCRIPT, robot.port],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert robot.wait_for(lambda r: r.requests[-1:] == [b"B"], timeout_s=10.0)
-        process.send_signal(signal_number)
-        assert process.wait(timeout=10) != 0
-    finally:
-        process.kill()
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=_signals_as_a_shell_leaves_them,
+    ) as process:
+        try:
+            assert robot.wait_for(lambda r: r.requests[-1:] == [b"B"], timeout_s=10.0)
+            process.send_signal(signal_number)
+            assert process.wait(timeout=10) != 0
+        finally:
+            process.kill()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
 
 
@@ -448,8 +456,16 @@ def test_psl_gym_evaluate_drives_the_serial_env_unchanged(
     assert simulated_robot.requests[-1] == b"D,0,0"
 
 
+def _in_a_terminal_of_its_own():
+    """The child leads a session whose controlling terminal is its stdin, in the foreground:
+    as a command a person starts in a terminal."""
+    _signals_as_a_shell_leaves_them()
+    os.setsid()
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+
 class Terminal:
-    """A command run with a pseudo-terminal as its stdin, as a person at a terminal runs it."""
+    """A command run in a pseudo-terminal of its own (stdin), as a person at a terminal runs it."""
 
     def __init__(self, argv, env=None):
         self.master, slave = os.openpty()
@@ -459,6 +475,7 @@ class Terminal:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             env={**os.environ, **(env or {})},
+            preexec_fn=_in_a_terminal_of_its_own,
         )
         os.close(slave)
         self.err = b""
@@ -477,11 +494,17 @@ class Terminal:
     def close(self):
         self.process.kill()
         self.process.wait()
+        self.process.stdout.close()
+        self.process.stderr.close()
         os.close(self.master)
 
 
-def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(psl_agent, robot, tmp_path):
-    """Nothing on the robot can put it back at the start: a person does, between episodes."""
+def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(
+    psl_agent, simulated_robot, tmp_path
+):
+    """Nothing on the robot can put it back at the start: a person does, between episodes,
+    with the robot stopped (an episode's end leaves the wheels turning)."""
+    robot = simulated_robot
     agent_file = tmp_path / "agent.json"
     psl_agent.save(agent_file)
     kwargs = [f"port={robot.port}", "max_episode_steps=3", f"stage_duration_s={STAGE_S}"]
@@ -493,6 +516,7 @@ def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(psl_agen
         os.write(terminal.master, b"\n")
         assert terminal.wait_for("episode 2 of 2: place the robot at the start")
         assert robot.requests.count(b"N") == 4  # the first episode's reset and 3 steps
+        assert b"D,10,10" in robot.requests and robot.requests[-1] == b"D,0,0"
         os.write(terminal.master, b"\n")
         out, _ = terminal.process.communicate(timeout=20)
     finally:
@@ -515,6 +539,42 @@ def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(psl_agent, rob
     finally:
         terminal.close()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
+
+
+def test_sighup_during_a_recording_on_the_robot_exits_129_and_keeps_the_dataset_whole(
+    psl_agent, robot, tmp_path
+):
+    """Recording defers SIGHUP as it does SIGTERM: the step ends, then the command."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
+    argv += ["--episodes", "1", "--no-progress", f"--env-kwarg=port={robot.port}"]
+    terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
+    try:
+        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
+        os.write(terminal.master, b"\n")
+        assert robot.wait_for(lambda r: r.requests.count(b"N") > 3, timeout_s=20.0)
+        terminal.process.send_signal(signal.SIGHUP)
+        assert terminal.process.wait(timeout=10) == 129
+        assert terminal.wait_for("psl-gym record: terminated (SIGHUP)")
+    finally:
+        terminal.close()
+    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
+
+
+def test_the_end_of_input_at_the_placement_prompt_stops_the_command(psl_agent, robot, tmp_path):
+    """Ctrl-D (or a terminal gone): no one is there to place the robot, so no episode starts."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
+    terminal = Terminal([*argv, "--no-progress", f"--env-kwarg=port={robot.port}"])
+    try:
+        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
+        os.write(terminal.master, b"\x04")  # Ctrl-D: the terminal's end of input
+        assert terminal.process.wait(timeout=10) == 130
+    finally:
+        terminal.close()
+    assert b"N" not in robot.requests and robot.requests[-1] == b"D,0,0"
 
 
 def test_sighup_to_a_command_driving_the_robot_stops_it_and_exits_129(psl_agent, robot, tmp_path):

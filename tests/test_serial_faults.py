@@ -197,6 +197,40 @@ def test_a_reply_straddling_the_timeout_is_read_and_not_retried(scripted):
     assert robot.requests[1:] == [b"N", b"D,0,0"]
 
 
+def test_a_version_reply_straddling_the_timeout_is_read_at_connect(scripted):
+    robot = scripted(lambda line: [b"b,5.0", 0.3, b"2,5.01\r\n"] if line == b"B" else b"d\r\n")
+    with KheperaDriver(robot.port, baudrate=1200, timeout_s=0.2, retries=0) as khepera:
+        assert khepera.versions == ("5.02", "5.01") and not khepera.banner
+
+
+def test_late_replies_straddling_in_turn_get_one_extension_and_keep_the_budget(scripted):
+    """Four earlier requests' late replies, each begun before the deadline it met, then this
+    one's: each partial line got a line's time of its own, 1.7 s against a 0.61 s budget."""
+    late = [b"e,0,", b"0\r\nh,0,", b"0\r\nk,0,0,0,", b"0,0,0\r\no,1,2,3,4,", b"5,6,7,8\r\n"]
+
+    def respond(line):
+        if line == b"B":
+            return b"b,5.02,5.01\r\n"
+        if line == b"N":  # the late E's, H's, K's and O's replies first, each line straddling
+            return [0.19, *(part for chunk in late for part in (chunk, 0.3))]
+        return b"" if line in (b"E", b"H", b"K", b"O") else b"d\r\n"
+
+    robot = scripted(respond)
+    with KheperaDriver(robot.port, baudrate=1200, timeout_s=0.2, retries=0) as khepera:
+        for unanswered in (
+            "read_speeds",
+            "read_position_counters",
+            "motion_status",
+            "read_ambient",
+        ):
+            with pytest.raises(RobotTimeout):
+                getattr(khepera, unanswered)()
+        started = time.monotonic()
+        with pytest.raises(ProtocolError, match="incomplete reply"):
+            khepera.read_proximity()
+        assert time.monotonic() - started <= khepera.command_budget_s + 0.5
+
+
 def test_a_line_longer_than_any_reply_is_refused_as_such(scripted):
     long_reply = b"n," + b"9" * 300 + b",2,3,4,5,6,7,8\r\n"
 

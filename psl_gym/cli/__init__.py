@@ -7,8 +7,7 @@ imported only to build the parser, and import heavy libraries inside ``run``.
 Ctrl-C and SIGTERM (a service manager, ``kill``, a batch system's time limit) stop a command the
 same way: ``KeyboardInterrupt`` unwinds it, so motors are stopped and datasets keep every
 completed episode; the exit status is 130 for Ctrl-C and 143 (128 + 15) for SIGTERM, as a shell
-reports a process those signals killed. While the real robot's env is open, SIGHUP (the terminal
-gone) does the same, with status 129.
+reports a process those signals killed; SIGHUP (the terminal gone) too, with status 129.
 """
 
 from __future__ import annotations
@@ -22,7 +21,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-from psl_gym.errors import Terminated, interrupt_for
+from psl_gym.errors import TERMINATING_SIGNALS, Terminated, interrupt_for
 
 # subcommand -> module that implements it
 COMMANDS: dict[str, str] = {
@@ -70,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name)
         paragraph = " ".join((module.__doc__ or "").strip().split("\n\n")[0].split())
-        summary = re.split(r"(?<!Fig)\.\s", paragraph + " ")[0] + "."  # its first sentence
+        summary = re.split(r"\.\s+(?=[A-Z])", paragraph + " ")[0].rstrip(". ") + "."  # 1st sentence
         summary = summary.replace("%", "%%")  # argparse formats help strings with %
         sub = subparsers.add_parser(
             name,
@@ -89,16 +88,22 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """While the block runs, SIGTERM raises ``KeyboardInterrupt`` (``Terminated``); the
-    previous handler comes back afterwards. Only the main thread can set a handler."""
+    """While the block runs, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` (``Terminated``);
+    the previous handlers come back afterwards (an ignored one stays ignored: ``nohup``). Only
+    the main thread can set a handler."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = {
+        number: signal.signal(number, _raise_terminated)
+        for number in TERMINATING_SIGNALS
+        if signal.getsignal(number) is not signal.SIG_IGN
+    }
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -115,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
             except CommandError as exc:
                 print(f"{command}: {exc}", file=sys.stderr)
                 return 2
-    except Terminated as terminated:  # SIGTERM, or SIGHUP where the real robot's env is open
+    except Terminated as terminated:  # SIGTERM or SIGHUP
         print(f"{command}: terminated ({signal.Signals(terminated.signum).name})", file=sys.stderr)
         return 128 + terminated.signum
     except KeyboardInterrupt:

@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
             env_kwargs=dict(args.env_kwarg),
             overwrite=args.overwrite,
             any_env=args.any_env,
-            before_episode=placement_prompt(args.env_id, args.episodes),
+            before_episode=placement_prompt(args.episodes),
         )
     if not report["tested"]:
         print(

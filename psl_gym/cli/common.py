@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import select
 import sys
+import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
@@ -27,29 +29,66 @@ def default_seed(env_id: str) -> int:
     return protocol.layout_seeds(env_id, 0, 1, kind="development")[0]
 
 
-def placement_prompt(env_id: str, episodes: int) -> BeforeEpisode | None:
-    """For the real robot with a person at the terminal: before each episode, wait for Enter
-    while they place the robot at the start (nothing on the robot can). None otherwise."""
-    from psl_gym.agents.loading import REAL_ROBOT_ENV_ID
-
-    if env_id != REAL_ROBOT_ENV_ID or not sys.stdin.isatty():
+def placement_prompt(episodes: int) -> BeforeEpisode | None:
+    """With a person at the terminal: before each episode on the real robot, stop it and wait
+    for Enter while they place it at the start (nothing on the robot can). None where no one
+    can answer (stdin not a terminal, or the command runs in the terminal's background)."""
+    if not _at_the_terminal():
         return None
 
-    def wait_for_enter(index: int, check: Callable[[], None]) -> None:
-        print(
+    def wait_for_enter(env: Any, index: int, check: Callable[[], None]) -> None:
+        from tqdm import tqdm
+
+        from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
+
+        robot = env.unwrapped
+        if not isinstance(robot, KheperaSerialEnv):
+            return  # a simulated env places its robot itself
+        robot.stop()  # an episode's end leaves the wheels turning until the next reset
+        tqdm.write(
             f"episode {index + 1} of {episodes}: place the robot at the start, then press Enter "
             "(Ctrl-C stops)",
             file=sys.stderr,
-            flush=True,
         )
-        # Polled, not input(): under DeferredInterrupts a Ctrl-C only sets a flag, and input()
-        # would go on waiting for Enter; check() raises it here, where nothing is half written.
-        while not select.select([sys.stdin], [], [], 0.25)[0]:
-            check()
-        sys.stdin.readline()
+        _wait_for_enter(check)
         check()
 
     return wait_for_enter
+
+
+def _at_the_terminal() -> bool:
+    """Whether stdin is a terminal this process may read: in its foreground."""
+    if sys.stdin is None or not sys.stdin.isatty():
+        return False
+    if os.name != "posix":
+        return True
+    try:
+        return os.tcgetpgrp(sys.stdin.fileno()) == os.getpgrp()
+    except OSError:
+        return False
+
+
+def _wait_for_enter(check: Callable[[], None]) -> None:
+    """Polled, not input(): under DeferredInterrupts a Ctrl-C only sets a flag, and input()
+    would go on waiting for Enter; ``check()`` raises it here, where nothing is half written.
+    The end of input (Ctrl-D, the terminal gone) stops the command: no one is there to place
+    the robot."""
+    if os.name == "nt":  # select() takes sockets only there
+        import msvcrt
+
+        while True:
+            while not msvcrt.kbhit():
+                check()
+                time.sleep(0.1)
+            key = msvcrt.getwch()
+            if key in ("\r", "\n"):
+                return
+            if key in ("\x04", "\x1a"):  # Ctrl-D, Ctrl-Z
+                raise KeyboardInterrupt
+    while not select.select([sys.stdin], [], [], 0.25)[0]:
+        check()
+    if not sys.stdin.readline():
+        raise KeyboardInterrupt
 
 
 class CommandError(Exception):

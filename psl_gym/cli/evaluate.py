@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
             stuck_after_s=args.stuck_after,
             progress=not (args.no_progress or args.json),
             any_env=args.any_env,
-            before_episode=placement_prompt(args.env_id, args.episodes),
+            before_episode=placement_prompt(args.episodes),
         )
     if args.json:
         compact = {

@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                 env_kwargs=dict(args.env_kwarg),
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
-                before_episode=placement_prompt(args.env_id, args.episodes),
+                before_episode=placement_prompt(args.episodes),
             )
         except RecordingInterrupted as interrupted:
             print(interrupted, file=sys.stderr)  # what the dataset kept

@@ -35,13 +35,13 @@ from psl_gym.experiments import training
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 
 
-def print_baseline(args: argparse.Namespace, training: dict[str, Any]) -> None:
-    """What a BC or PPO training run did: its ``training`` record, as JSON or a line."""
+def print_baseline(args: argparse.Namespace, record: dict[str, Any]) -> None:
+    """What a BC or PPO training run did (its agent's ``training`` record), as JSON or text."""
     if args.json:
-        print(json.dumps({"out": args.out, "algo": args.algo, **training}, default=str))
+        print(json.dumps({"out": args.out, "algo": args.algo, **record}, default=str))
         return
     name = args.algo.upper()
-    steps = training.get("timesteps")
+    steps = record.get("timesteps")
     if args.algo == "ppo" and steps is not None and steps != args.timesteps:
         print(f"PPO ran {steps} env steps: whole rollouts, at least the {args.timesteps} asked")
     print(f"saved {name} agent to {args.out}")

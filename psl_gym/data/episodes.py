@@ -2,7 +2,7 @@
 
 ``run_episode`` plays any policy with Stable-Baselines3's ``predict``; ``EpisodeRecorder`` keeps
 the ``T + 1`` observations and infos and ``T`` steps and turns them into a Minari buffer;
-``DeferredInterrupts`` makes Ctrl-C and SIGTERM take effect only where it is safe.
+``DeferredInterrupts`` makes Ctrl-C, SIGTERM and SIGHUP take effect only where it is safe.
 """
 
 from __future__ import annotations
@@ -16,11 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from psl_gym.errors import interrupt_for
+from psl_gym.errors import TERMINATING_SIGNALS, interrupt_for
 
-# Called before each episode's reset with the episode's index and a ``check()`` that raises a
-# deferred Ctrl-C: where a person places the robot by hand (the real one), they do it then.
-BeforeEpisode = Callable[[int, Callable[[], None]], None]
+# Called before each episode's reset with the env, the episode's index and a ``check()`` that
+# raises a deferred Ctrl-C: where a person places the robot by hand (the real one), they do it
+# then.
+BeforeEpisode = Callable[[Any, int, Callable[[], None]], None]
 
 
 def _stack_infos(infos: Sequence[dict]) -> dict[str, Any]:
@@ -126,8 +127,8 @@ def run_episode(
 
 
 class DeferredInterrupts:
-    """While active, SIGINT (Ctrl-C) and SIGTERM only set :attr:`interrupted`; :meth:`check`
-    raises ``KeyboardInterrupt`` at a point where that is safe.
+    """While active, SIGINT (Ctrl-C), SIGTERM and SIGHUP only set :attr:`interrupted`;
+    :meth:`check` raises ``KeyboardInterrupt`` at a point where that is safe.
 
     Python raises ``KeyboardInterrupt`` wherever it happens to be, inside a file being saved or
     inside a destructor, where the exception is lost ("Exception ignored in ...") and the work
@@ -137,7 +138,7 @@ class DeferredInterrupts:
     nothing.
     """
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = (signal.SIGINT, *TERMINATING_SIGNALS)
 
     def __init__(self) -> None:
         self.interrupted = False
@@ -148,7 +149,7 @@ class DeferredInterrupts:
         self.interrupted = True
         self.signum = self.signum or signum
 
-    # Tells a handler that chains to this one (KheperaSerial-v0's SIGTERM hook) not to raise
+    # Tells a handler that chains to this one (KheperaSerial-v0's signal hooks) not to raise
     # mid-step: this one raises at the next check.
     _handle.defers_interrupts = True  # type: ignore[attr-defined]
 
@@ -167,7 +168,7 @@ class DeferredInterrupts:
             raise interrupt_for(self.signum or signal.SIGINT)
 
     def check(self) -> None:
-        """Raise ``KeyboardInterrupt`` (``Terminated`` for SIGTERM) if a signal came."""
+        """Raise ``KeyboardInterrupt`` (``Terminated`` for SIGTERM, SIGHUP) if a signal came."""
         if self.interrupted:
             raise interrupt_for(self.signum or signal.SIGINT)
 

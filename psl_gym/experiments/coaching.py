@@ -156,6 +156,7 @@ class KeyboardCoach:
         from psl_gym.envs.commands import KEY_COMMANDS, QUIT_KEY
 
         pygame = self.pygame
+        latched = False  # a command key in this stage's events, before or after tab
         for event in pygame.event.get():
             if event.type == pygame.QUIT:
                 self.quit = True
@@ -164,10 +165,10 @@ class KeyboardCoach:
                 down = event.type == pygame.KEYDOWN
                 if name == TAKEOVER_KEY:
                     self.held = down
-                    if down:  # a takeover starts stopped; keys pressed after tab latch
+                    if down and not latched:  # a takeover starts stopped, unless keyed with it
                         self.command = "stop"
                 elif down and name in KEY_COMMANDS:
-                    self.command = KEY_COMMANDS[name]
+                    self.command, latched = KEY_COMMANDS[name], True
                 elif down and name == QUIT_KEY:
                     self.quit = True
 
@@ -359,8 +360,8 @@ def coach_agent(
     ``out`` is written with the agent as loaded once the coach and the dataset are ready, so
     a path that cannot be written fails before any coaching, and a run refused before then
     leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
-    ``before_episode(index, check)`` runs before each episode's reset (the real robot: a person
-    places it).
+    ``before_episode(env, index, check)`` runs before each episode's reset (the real robot: a
+    person places it).
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -409,7 +410,7 @@ def coach_agent(
             saved = True
             for index, episode_seed in enumerate(seeds):
                 if before_episode is not None:
-                    before_episode(index, interrupts.check)
+                    before_episode(env, index, interrupts.check)
                 episode = coach_episode(
                     env,
                     agent,

@@ -152,8 +152,8 @@ def evaluate_policy_on_env(
     ``collisions``, ``mean_steps``, ``phases_reached`` (phase -> episodes that reached it) and
     ``per_episode`` (each with its ``poses``, for trajectory plots, and for a two-layer agent
     ``contexts``: the active context of every step; else None). ``any_env``: run an agent
-    on an env it was not trained on (``loading.check_agent_env``). ``before_episode(index,
-    check)`` runs before each episode's reset (the real robot: a person places it).
+    on an env it was not trained on (``loading.check_agent_env``). ``before_episode(env,
+    index, check)`` runs before each episode's reset (the real robot: a person places it).
     """
     from tqdm import tqdm
 
@@ -175,7 +175,7 @@ def evaluate_policy_on_env(
             before = getattr(agent, "no_match_count", None)  # PSL agents count fallbacks
             helps = HelpWatcher(agent)
             if before_episode is not None:
-                before_episode(index, lambda: None)  # Ctrl-C raises where it comes
+                before_episode(env, index, lambda: None)  # Ctrl-C raises where it comes
             recorder = run_episode(
                 env,
                 watched,

@@ -32,8 +32,8 @@ def record_dataset(
     :class:`RecordingInterrupted`, whose message says what was kept: a new dataset keeps its
     completed episodes; an ``overwrite`` leaves the old dataset as it was and discards the new
     episodes. ``any_env``: let an agent drive an env it was not trained on
-    (``loading.check_agent_env``). ``before_episode(index, check)`` runs before each episode's
-    reset (the real robot: a person places it).
+    (``loading.check_agent_env``). ``before_episode(env, index, check)`` runs before each
+    episode's reset (the real robot: a person places it).
     """
     from tqdm import tqdm
 
@@ -54,13 +54,17 @@ def record_dataset(
                 ):
                     interrupts.check()
                     if before_episode is not None:
-                        before_episode(index, interrupts.check)
+                        before_episode(env, index, interrupts.check)
                     writer.add(run_episode(env, policy, seed=episode_seed, stop=interrupts.stop))
                 interrupts.check()
             except KeyboardInterrupt as interrupt:
                 writer.close(commit=False)
-                stopped = RecordingTerminated if isinstance(interrupt, Terminated) else None
-                raise (stopped or RecordingInterrupted)(writer.interruption_message()) from None
+                message = writer.interruption_message()
+                if isinstance(interrupt, Terminated):
+                    terminated = RecordingTerminated(message)
+                    terminated.signum = interrupt.signum  # SIGTERM or SIGHUP, for the exit status
+                    raise terminated from None
+                raise RecordingInterrupted(message) from None
             except BaseException:
                 writer.close(commit=False)
                 raise
@@ -75,4 +79,4 @@ class RecordingInterrupted(KeyboardInterrupt):
 
 
 class RecordingTerminated(RecordingInterrupted, Terminated):
-    """A recording stopped by SIGTERM."""
+    """A recording stopped by SIGTERM or SIGHUP."""

@@ -294,7 +294,7 @@ class KheperaDriver:
         for _ in range(1 + self.retries):
             self._send_request("B", encode_request("B", (), self.line_ending))
             deadline = time.monotonic() + self.timeout_s
-            while line := self._read_raw_line(deadline):
+            while line := self._read_line(deadline):
                 if line.startswith(b"b,") and line.endswith(REPLY_END):
                     self._answered("B")
                     return parse_reply("B", line)
@@ -342,10 +342,7 @@ class KheperaDriver:
         a ProtocolError.
         """
         deadline = time.monotonic() + self.timeout_s
-        while line := self._read_raw_line(deadline):
-            if len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):  # begun in time
-                self._pending[:0] = line
-                line = self._read_raw_line(time.monotonic() + self.line_time_s)
+        while line := self._read_line(deadline):
             if len(line) > MAX_REPLY_BYTES:
                 raise ProtocolError(f"a line longer than any reply ({MAX_REPLY_BYTES} bytes)", line)
             if not line.endswith(b"\n"):
@@ -359,6 +356,15 @@ class KheperaDriver:
                 return line
             self._answered(replied)  # a late reply to an earlier request: not this one's
         return b""
+
+    def _read_line(self, deadline: float) -> bytes:
+        """The next line by ``deadline``; one begun by then may end until ``line_time_s``
+        after it (once per deadline, so a command keeps to its budget)."""
+        line = self._read_raw_line(deadline)
+        if line and len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):  # begun in time
+            self._pending[:0] = line
+            line = self._read_raw_line(deadline + self.line_time_s)
+        return line
 
     def _answered(self, letter: str) -> None:
         """Forget the oldest outstanding ``letter`` and the requests before it (their replies

@@ -29,7 +29,7 @@ from psl_gym.envs.khepera import (
 )
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.envs.world.robot import MM_PER_PULSE, WHEEL_SPACING_MM
-from psl_gym.errors import interrupt_for
+from psl_gym.errors import TERMINATING_SIGNALS, interrupt_for
 
 UNKNOWN = "unknown"  # the task's phase and the teacher's hands: the robot cannot know them
 STOP = (0, 0)  # the default action: motors stopped, native units
@@ -108,13 +108,6 @@ class StageClock:
 
 def _smooth(estimate: float, measured: float) -> float:
     return (1 - LATENCY_SMOOTHING) * estimate + LATENCY_SMOOTHING * measured
-
-
-# What ends a program with the wheels turning: SIGTERM (kill, timeout, supervisors) and SIGHUP
-# (the terminal or the ssh session that ran it gone); Windows has neither of them but SIGTERM.
-TERMINATING_SIGNALS = tuple(
-    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
-)
 
 
 class _SignalAsInterrupt:
@@ -241,7 +234,7 @@ class KheperaSerialEnv(gym.Env):
     The simulated envs' keys, with what the robot can know: ``is_success`` (from ``task``);
     ``phase`` and ``hands`` (always ``"unknown"``); ``pose``, ``(x_mm, y_mm, heading_rad)`` by
     odometry from the encoder counters since the last reset if ``odometry=True``, else NaNs
-    (odometry costs an ``H`` exchange, 24-33 ms of the stage at 9600 baud, more as the counts
+    (odometry costs an ``H`` exchange, 10-33 ms of the stage at 9600 baud, more as the counts
     grow); ``carrying`` and ``collision`` (always False: the robot senses neither);
     ``command`` (the native speeds sent); ``reward_terms``. And the timing:
     ``stage_overrun_s`` (how late this stage's ``D`` went out) and ``serial_s`` (time spent on
@@ -349,7 +342,7 @@ class KheperaSerialEnv(gym.Env):
         except BaseException:
             _release_signals(hooks)
             raise
-        # Stops and closes at close(), garbage collection or interpreter exit (Ctrl-C, SIGTERM).
+        # Stops and closes at close(), garbage collection or the interpreter's exit (any signal).
         self._finalizer = weakref.finalize(self, _shut_down, self.driver, hooks)
         self._pose = (math.nan, math.nan, math.nan)
         self._counters = (0, 0)
@@ -398,6 +391,11 @@ class KheperaSerialEnv(gym.Env):
             gym.logger.warn("render() called without a render_mode; pass render_mode= to make")
             return None
         return sensor_bars(self._observation)
+
+    def stop(self) -> bool:
+        """Stop the motors (``D,0,0``) between episodes, where no reset has done it; True if the
+        robot confirmed it. Never raises."""
+        return self.driver.stop()
 
     def close(self) -> None:
         """Stop the motors and close the port (safe to call twice)."""
