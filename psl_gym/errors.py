@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import signal
+import sys
 
 
 class InputError(ValueError):
@@ -50,7 +53,37 @@ def interrupt_for(signum: int) -> KeyboardInterrupt:
     """The exception a signal becomes: :class:`Terminated` for SIGTERM and SIGHUP, else
     Ctrl-C's."""
     if signum in TERMINATING_SIGNALS:
+        if signum != signal.SIGTERM:
+            leave_a_lost_terminal()
         terminated = Terminated(f"signal {signal.Signals(signum).name}")
         terminated.signum = signum
         return terminated
     return KeyboardInterrupt()
+
+
+def leave_a_lost_terminal() -> None:
+    """After SIGHUP a terminal may be gone, and every write to it fails (EIO), the command's
+    last message and its exit status with it: stdout and stderr on a terminal go to the null
+    device from here on. (POSIX only, as SIGHUP is.)"""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is None or not _on_a_terminal(stream.fileno()):
+                continue
+            with contextlib.suppress(OSError):
+                stream.flush()  # what it can of what was written before
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, stream.fileno())
+            os.close(null)
+        except (OSError, ValueError):  # no file descriptor: nothing to leave
+            pass
+
+
+def _on_a_terminal(fd: int) -> bool:
+    """Whether ``fd`` is a terminal, live or hung up (where ``isatty`` says no)."""
+    import termios
+
+    try:
+        termios.tcgetattr(fd)
+    except termios.error as exc:
+        return exc.args[0] == errno.EIO  # a terminal that hung up; else no terminal
+    return True

@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import signal
 import socket
 import sys
 
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 
 from psl_gym.agents.encoding import EventEncoder
 from psl_gym.cli import main
-from psl_gym.errors import InputError, Terminated
+from psl_gym.errors import InputError, interrupt_for
 from psl_gym.experiments import benchmark as bench
 from psl_gym.experiments import protocol
 
@@ -226,12 +227,14 @@ def test_the_cli_prints_one_json_object_and_writes_its_files(tmp_path, capsys):
     assert {p.name for p in out.iterdir()} == {"results.json", "rollouts.csv", "benchmark.png"}
 
 
-@pytest.mark.parametrize(("interrupt", "status"), [(KeyboardInterrupt, 130), (Terminated, 143)])
+@pytest.mark.parametrize(
+    ("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)]
+)
 def test_an_interrupt_before_any_set_finished_still_writes_a_consistent_partial_run(
-    monkeypatch, tmp_path, interrupt, status
+    monkeypatch, tmp_path, signum, status
 ):
     def interrupted(job):
-        raise interrupt
+        raise interrupt_for(signum)
 
     monkeypatch.setattr(bench, "run_job", interrupted)
     out = tmp_path / "out"
@@ -239,7 +242,8 @@ def test_an_interrupt_before_any_set_finished_still_writes_a_consistent_partial_
     assert main([*argv, "--workers", "1", "--out", str(out)]) == status
     summary = json.loads((out / "results.json").read_text())
     assert summary["partial"] and summary["jobs_done"] == 0 and summary["results"] == []
-    assert summary["terminated"] == (interrupt is Terminated)
+    assert summary["terminated"] == (signum != signal.SIGINT)
+    assert summary["signal"] == (None if signum == signal.SIGINT else signal.Signals(signum).name)
     assert (out / "benchmark.png").stat().st_size > 0
 
 

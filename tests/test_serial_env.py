@@ -6,6 +6,7 @@ import math
 import os
 import select
 import signal
+import struct
 import subprocess
 import sys
 import termios
@@ -288,7 +289,10 @@ def test_ctrl_c_during_a_step_stops_the_motors(robot, env):
     assert robot.last_speed_command == (0, 0)
 
 
-NEVER_CLOSES_SCRIPT = textwrap.dedent(
+# Each child starts with SIGHUP as a shell leaves it (``nohup pytest`` would hand down SIG_IGN);
+# set there, not by preexec_fn, which is unsafe in a process with threads (the virtual robot's).
+DEFAULT_SIGHUP = "import signal; signal.signal(signal.SIGHUP, signal.SIG_DFL)\n"
+NEVER_CLOSES_SCRIPT = DEFAULT_SIGHUP + textwrap.dedent(
     """
     import sys
     import numpy as np
@@ -301,11 +305,6 @@ NEVER_CLOSES_SCRIPT = textwrap.dedent(
         env.step(np.array([0.5, 0.5]))  # never closed: the signal must stop it
     """
 )
-
-
-def _signals_as_a_shell_leaves_them():
-    """A child's SIGHUP as a shell starts it (``nohup pytest`` would hand down SIG_IGN)."""
-    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 # Ctrl-C, SIGTERM as kill, timeouts and supervisors send, SIGHUP as a lost terminal sends.
@@ -323,7 +322,6 @@ def test_a_signal_to_a_program_that_never_closes_stops_the_motors(robot, signal_
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
-        preexec_fn=_signals_as_a_shell_leaves_them,
     ) as process:
         try:
             assert process.stdout.readline().strip() == "driving"
@@ -336,7 +334,7 @@ def test_a_signal_to_a_program_that_never_closes_stops_the_motors(robot, signal_
     assert _stopped(robot) and robot.world.wheel_speeds == (0, 0)
 
 
-CONNECTS_SCRIPT = textwrap.dedent(
+CONNECTS_SCRIPT = DEFAULT_SIGHUP + textwrap.dedent(
     """
     import sys
     from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
@@ -355,7 +353,6 @@ def test_a_signal_while_connecting_still_tries_to_stop_the_robot(robot, signal_n
         [sys.executable, "-c", CONNECTS_SCRIPT, robot.port],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        preexec_fn=_signals_as_a_shell_leaves_them,
     ) as process:
         try:
             assert robot.wait_for(lambda r: r.requests[-1:] == [b"B"], timeout_s=10.0)
@@ -456,47 +453,66 @@ def test_psl_gym_evaluate_drives_the_serial_env_unchanged(
     assert simulated_robot.requests[-1] == b"D,0,0"
 
 
-def _in_a_terminal_of_its_own():
-    """The child leads a session whose controlling terminal is its stdin, in the foreground:
-    as a command a person starts in a terminal."""
-    _signals_as_a_shell_leaves_them()
-    os.setsid()
+# The command in a session of its own (start_new_session) whose controlling terminal is its
+# stdin, in the foreground: as a command a person starts in a terminal.
+IN_A_TERMINAL = DEFAULT_SIGHUP + textwrap.dedent(
+    """
+    import fcntl, runpy, sys, termios
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+    sys.argv = ["psl-gym", *sys.argv[1:]]
+    runpy.run_module("psl_gym", run_name="__main__")
+    """
+)
 
 
 class Terminal:
     """A command run in a pseudo-terminal of its own (stdin), as a person at a terminal runs it."""
 
-    def __init__(self, argv, env=None):
+    def __init__(self, argv, env=None, output_to_the_terminal=False):
         self.master, slave = os.openpty()
+        # 24 rows of 80 columns: at 0 x 0, a new pty's size, tqdm draws an empty bar
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
+        output = slave if output_to_the_terminal else subprocess.PIPE
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "psl_gym", *argv],
+            [sys.executable, "-c", IN_A_TERMINAL, *argv],
             stdin=slave,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stdout=output,
+            stderr=output,
             env={**os.environ, **(env or {})},
-            preexec_fn=_in_a_terminal_of_its_own,
+            start_new_session=True,
         )
         os.close(slave)
         self.err = b""
 
     def wait_for(self, text, timeout_s=20.0):
-        """Read stderr until ``text`` has come (False if the process ended or time ran out)."""
+        """Read stderr and the terminal (where a prompt goes when stderr is not one) until
+        ``text`` has come; False if time ran out."""
         deadline = time.monotonic() + timeout_s
-        while text.encode() not in self.err and time.monotonic() < deadline:
-            if select.select([self.process.stderr], [], [], 0.1)[0]:
-                chunk = os.read(self.process.stderr.fileno(), 4096)
+        sources = [self.master, *([self.process.stderr.fileno()] if self.process.stderr else [])]
+        while text.encode() not in self.err and time.monotonic() < deadline and sources:
+            for source in select.select(sources, [], [], 0.1)[0]:
+                try:
+                    chunk = os.read(source, 4096)
+                except OSError:  # the terminal's other end is closed: the process has ended
+                    chunk = b""
                 if not chunk:
-                    return False
+                    sources.remove(source)
                 self.err += chunk
         return text.encode() in self.err
 
     def close(self):
         self.process.kill()
         self.process.wait()
-        self.process.stdout.close()
-        self.process.stderr.close()
+        for pipe in (self.process.stdout, self.process.stderr):
+            if pipe is not None:
+                pipe.close()
+        if self.master is not None:
+            os.close(self.master)
+
+    def hang_up(self):
+        """Close the terminal, as a closed window or a dropped ssh session does."""
         os.close(self.master)
+        self.master = None
 
 
 def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(
@@ -560,6 +576,66 @@ def test_sighup_during_a_recording_on_the_robot_exits_129_and_keeps_the_dataset_
     finally:
         terminal.close()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
+
+
+def test_an_enter_typed_during_an_episode_does_not_place_the_next(psl_agent, robot, tmp_path):
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    kwargs = [f"port={robot.port}", "max_episode_steps=100", f"stage_duration_s={STAGE_S}"]
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "2"]
+    terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
+    try:
+        assert terminal.wait_for("episode 1 of 2: place the robot at the start")
+        os.write(terminal.master, b"\n")
+        assert robot.wait_for(lambda r: r.requests.count(b"N") > 1, timeout_s=20.0)
+        os.write(terminal.master, b"\n")  # typed ahead while the first episode runs
+        assert terminal.wait_for("episode 2 of 2: place the robot at the start")
+        time.sleep(1.0)
+        assert robot.requests.count(b"N") == 101  # the reset and 100 steps: still waiting
+        os.write(terminal.master, b"\n")
+        assert terminal.process.wait(timeout=20) == 0
+    finally:
+        terminal.close()
+
+
+def test_ctrl_c_at_the_prompt_after_text_and_ctrl_d_still_stops(psl_agent, robot, tmp_path):
+    """ "abc" then Ctrl-D hands a read "abc" and no line end: a read that waited for the line
+    end would not return, and a deferred Ctrl-C would never be acted on."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
+    argv += ["--episodes", "1", "--no-progress", f"--env-kwarg=port={robot.port}"]
+    terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
+    try:
+        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
+        os.write(terminal.master, b"abc\x04")
+        time.sleep(0.5)
+        terminal.process.send_signal(signal.SIGINT)
+        assert terminal.process.wait(timeout=10) == 130
+    finally:
+        terminal.close()
+
+
+def test_a_terminal_gone_in_the_middle_of_a_recording_exits_129_and_keeps_it(tmp_path):
+    """The hang-up's SIGHUP is deferred; then every write to the dead terminal fails (EIO), the
+    last message included, which made the exit status 1."""
+    argv = ["record", "KheperaLoad-v0", "--episodes", "3000", "--dataset", "long-v0"]
+    datasets = {"MINARI_DATASETS_PATH": str(tmp_path)}
+    terminal = Terminal(argv, env=datasets, output_to_the_terminal=True)
+    try:
+        assert terminal.wait_for("episode/s")  # the progress bar, on the terminal
+        time.sleep(1.0)  # a few episodes saved
+        terminal.hang_up()
+        assert terminal.process.wait(timeout=20) == 129
+    finally:
+        terminal.close()
+    from psl_gym.data.datasets import load_dataset
+
+    os.environ["MINARI_DATASETS_PATH"] = str(tmp_path)
+    try:
+        assert load_dataset("long-v0").total_episodes >= 1
+    finally:
+        del os.environ["MINARI_DATASETS_PATH"]
 
 
 def test_the_end_of_input_at_the_placement_prompt_stops_the_command(psl_agent, robot, tmp_path):

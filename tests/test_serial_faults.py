@@ -203,9 +203,10 @@ def test_a_version_reply_straddling_the_timeout_is_read_at_connect(scripted):
         assert khepera.versions == ("5.02", "5.01") and not khepera.banner
 
 
-def test_late_replies_straddling_in_turn_get_one_extension_and_keep_the_budget(scripted):
-    """Four earlier requests' late replies, each begun before the deadline it met, then this
-    one's: each partial line got a line's time of its own, 1.7 s against a 0.61 s budget."""
+def test_late_replies_trickling_in_keep_the_commands_budget(scripted):
+    """Four earlier requests' late replies trickling in, then this one's: each partial line got
+    a line's time of its own, 1.7 s against a 0.61 s budget. Now one line gets it, and a line
+    that begins after the deadline is no reply in time (a timeout, which a retry could mend)."""
     late = [b"e,0,", b"0\r\nh,0,", b"0\r\nk,0,0,0,", b"0,0,0\r\no,1,2,3,4,", b"5,6,7,8\r\n"]
 
     def respond(line):
@@ -226,7 +227,7 @@ def test_late_replies_straddling_in_turn_get_one_extension_and_keep_the_budget(s
             with pytest.raises(RobotTimeout):
                 getattr(khepera, unanswered)()
         started = time.monotonic()
-        with pytest.raises(ProtocolError, match="incomplete reply"):
+        with pytest.raises(RobotTimeout):
             khepera.read_proximity()
         assert time.monotonic() - started <= khepera.command_budget_s + 0.5
 

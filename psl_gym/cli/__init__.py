@@ -87,7 +87,7 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 
 @contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
+def terminations_as_interrupts() -> Iterator[None]:
     """While the block runs, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` (``Terminated``);
     the previous handlers come back afterwards (an ignored one stays ignored: ``nohup``). Only
     the main thread can set a handler."""
@@ -102,15 +102,15 @@ def sigterm_as_interrupt() -> Iterator[None]:
     try:
         yield
     finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+        for number, handler in previous.items():  # None: a handler not set from Python
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``psl-gym``; returns the exit status."""
     command = "psl-gym"
     try:
-        with sigterm_as_interrupt():
+        with terminations_as_interrupts():
             from psl_gym.cli.common import CommandError
 
             args = build_parser().parse_args(argv)  # imports every subcommand's module

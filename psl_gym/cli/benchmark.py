@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 
 from psl_gym.cli.common import CommandError, user_errors
@@ -124,7 +125,8 @@ def run(args: argparse.Namespace) -> int:
         if summary["worker_died"]:
             print("psl-gym benchmark: a worker process died; partial results kept", file=sys.stderr)
             return 1
-        how = "terminated (SIGTERM)" if summary["terminated"] else "interrupted"
+        name = summary["signal"]
+        how = f"terminated ({name})" if name else "interrupted"
         print(f"psl-gym benchmark: {how}; partial results kept", file=sys.stderr)
-        return 143 if summary["terminated"] else 130
+        return 128 + signal.Signals[name] if name else 130
     return 0

@@ -36,24 +36,21 @@ def placement_prompt(episodes: int) -> BeforeEpisode | None:
     if not _at_the_terminal():
         return None
 
-    def wait_for_enter(env: Any, index: int, check: Callable[[], None]) -> None:
-        from tqdm import tqdm
-
+    def ask_for_placement(env: Any, index: int, check: Callable[[], None]) -> None:
         from psl_gym.envs.hardware.serial_env import KheperaSerialEnv
 
         robot = env.unwrapped
         if not isinstance(robot, KheperaSerialEnv):
             return  # a simulated env places its robot itself
         robot.stop()  # an episode's end leaves the wheels turning until the next reset
-        tqdm.write(
+        _say_at_the_terminal(
             f"episode {index + 1} of {episodes}: place the robot at the start, then press Enter "
-            "(Ctrl-C stops)",
-            file=sys.stderr,
+            "(Ctrl-C stops)"
         )
         _wait_for_enter(check)
         check()
 
-    return wait_for_enter
+    return ask_for_placement
 
 
 def _at_the_terminal() -> bool:
@@ -68,14 +65,31 @@ def _at_the_terminal() -> bool:
         return False
 
 
+def _say_at_the_terminal(text: str) -> None:
+    """``text`` where the person sees it: stderr (above a progress bar), or the terminal itself
+    where stderr goes to a file."""
+    from tqdm import tqdm
+
+    if sys.stderr is not None and sys.stderr.isatty() or os.name != "posix":
+        tqdm.write(text, file=sys.stderr)
+        return
+    try:
+        with open("/dev/tty", "w") as terminal:
+            print(text, file=terminal)
+    except OSError:
+        tqdm.write(text, file=sys.stderr)
+
+
 def _wait_for_enter(check: Callable[[], None]) -> None:
-    """Polled, not input(): under DeferredInterrupts a Ctrl-C only sets a flag, and input()
-    would go on waiting for Enter; ``check()`` raises it here, where nothing is half written.
-    The end of input (Ctrl-D, the terminal gone) stops the command: no one is there to place
-    the robot."""
+    """Wait for a line typed from now on, polling: under DeferredInterrupts a Ctrl-C only sets a
+    flag, and a blocking read would go on waiting; ``check()`` raises it here, where nothing is
+    half written. Lines typed ahead (during the episode) are dropped. The end of input (Ctrl-D,
+    the terminal gone) stops the command: no one is there to place the robot."""
     if os.name == "nt":  # select() takes sockets only there
         import msvcrt
 
+        while msvcrt.kbhit():
+            msvcrt.getwch()
         while True:
             while not msvcrt.kbhit():
                 check()
@@ -85,10 +99,18 @@ def _wait_for_enter(check: Callable[[], None]) -> None:
                 return
             if key in ("\x04", "\x1a"):  # Ctrl-D, Ctrl-Z
                 raise KeyboardInterrupt
-    while not select.select([sys.stdin], [], [], 0.25)[0]:
-        check()
-    if not sys.stdin.readline():
-        raise KeyboardInterrupt
+    import termios
+
+    fd = sys.stdin.fileno()
+    termios.tcflush(fd, termios.TCIFLUSH)
+    while True:
+        while not select.select([fd], [], [], 0.25)[0]:
+            check()
+        typed = os.read(fd, 1024)  # not readline(): "abc" then Ctrl-D would block it
+        if not typed:
+            raise KeyboardInterrupt
+        if b"\n" in typed:
+            return
 
 
 class CommandError(Exception):

@@ -1,7 +1,7 @@
 """Record demonstrations of an env as a Minari dataset (scripted teacher or an agent file).
 
 ``psl-gym record KheperaLoad-v0 --episodes 7 --dataset psl-gym/load/teacher-v0`` saves each
-episode as soon as it ends, so Ctrl-C (or SIGTERM) keeps every completed episode. With
+episode as soon as it ends, so Ctrl-C (or SIGTERM, SIGHUP) keeps every completed episode. With
 ``--overwrite`` the new dataset is built beside the old one and replaces it only once complete:
 an interrupted overwrite leaves the old dataset as it was and discards the new episodes. One
 recording per dataset at a time: a second one is refused.

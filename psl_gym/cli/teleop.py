@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
                 except pygame.error as exc:  # no display to open
                     raise CommandError(f"cannot open the teleop window: {exc}") from None
                 kept = session.run()
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: say what the dataset kept
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP: say what the dataset kept
             if writer is not None:
                 print(f"psl-gym teleop: {writer.interruption_message()}", file=sys.stderr)
             raise

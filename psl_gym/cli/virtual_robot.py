@@ -1,8 +1,8 @@
 """Serve a virtual Khepera II on a pseudo-terminal, backed by a simulated env's world.
 
 The first line printed is the port's path, to pass as ``port=`` to ``KheperaSerial-v0``.
-Ctrl-C stops it (exit status 0: the way to end it); SIGTERM too, with exit status 143 as for
-every command, so that a supervisor sees the robot was terminated.
+Ctrl-C stops it (exit status 0: the way to end it); SIGTERM and SIGHUP too, with exit status
+143 and 129 as for every command, so that a supervisor sees the robot was terminated.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         robot.serve_forever()
     except Terminated:
-        raise  # the command line reports it and exits 143
+        raise  # the command line reports it and exits 143 (SIGTERM) or 129 (SIGHUP)
     except KeyboardInterrupt:
         pass  # Ctrl-C, as the message above says, is how it ends
     finally:

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from psl_gym.errors import TERMINATING_SIGNALS, interrupt_for
+from psl_gym.errors import TERMINATING_SIGNALS, interrupt_for, leave_a_lost_terminal
 
 # Called before each episode's reset with the env, the episode's index and a ``check()`` that
 # raises a deferred Ctrl-C: where a person places the robot by hand (the real one), they do it
@@ -146,6 +146,8 @@ class DeferredInterrupts:
         self._previous: dict[int, Any] = {}
 
     def _handle(self, signum: int, frame: Any) -> None:
+        if signum != signal.SIGTERM and signum in TERMINATING_SIGNALS:
+            leave_a_lost_terminal()  # SIGHUP: the step goes on, and must not write to it
         self.interrupted = True
         self.signum = self.signum or signum
 

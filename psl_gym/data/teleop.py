@@ -140,7 +140,7 @@ class TeleopSession:
         if not self.started:
             if self.command == "stop":  # no key yet: nothing to record
                 self._draw()
-                self._tick()
+                self.clock.tick(self.fps or 1.0 / STAGE_DURATION_S)  # not a core spinning
                 return self.running
             # The first key: the start is read now. The same seed gives a simulated env the
             # start it showed; the real robot is read where the person has put it.

@@ -18,6 +18,7 @@ import importlib
 import math
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -31,7 +32,7 @@ from psl_gym.data.episodes import EpisodeRecorder, run_episode
 from psl_gym.envs.khepera import STAGE_DURATION_S
 from psl_gym.envs.registration import make_env
 from psl_gym.envs.spaces import action_space, observation_space
-from psl_gym.errors import InputError, Terminated
+from psl_gym.errors import TERMINATING_SIGNALS, InputError, Terminated
 from psl_gym.experiments import protocol
 from psl_gym.experiments.evaluation import STUCK_AFTER_S, StuckDetector
 
@@ -438,7 +439,7 @@ def run_jobs(
     cost: Callable[[Any], int] | None = None,
 ) -> tuple[list[Any], KeyboardInterrupt | WorkerDied | None]:
     """Run ``jobs`` and return their results in job order, and what stopped the run early
-    (Ctrl-C or SIGTERM, or :class:`WorkerDied`; ``None``: every job finished).
+    (Ctrl-C, SIGTERM or SIGHUP, or :class:`WorkerDied`; ``None``: every job finished).
 
     ``workers``: processes (default: every core; 1 runs in this process). ``use_ray``: Ray
     tasks instead, on the cluster at ``ray_address`` (None: a local Ray instance). Ctrl-C stops
@@ -496,7 +497,9 @@ def _run_in_processes(
 
     # fork: the workers start at once and inherit the registered envs
     context = multiprocessing.get_context("fork")
-    pool = concurrent.futures.ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context)
+    pool = concurrent.futures.ProcessPoolExecutor(
+        min(workers, len(jobs)), mp_context=context, initializer=_leave_signals_to_the_parent
+    )
     try:
         order = sorted(range(len(jobs)), key=lambda i: -cost(jobs[i]))
         futures = {pool.submit(run, jobs[index]): index for index in order}
@@ -517,6 +520,15 @@ def _run_in_processes(
             process.terminate()  # a rollout in progress would hold the run for minutes
         raise
     pool.shutdown()
+
+
+def _leave_signals_to_the_parent() -> None:
+    """A worker ignores Ctrl-C (the terminal sends it to the whole process group) and dies at
+    once of SIGTERM or SIGHUP: the parent handles them and terminates its workers, which would
+    otherwise print a traceback each from the parent's handlers they inherit."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for signum in TERMINATING_SIGNALS:
+        signal.signal(signum, signal.SIG_DFL)
 
 
 def benchmark(
@@ -561,6 +573,10 @@ def benchmark(
         results, len(jobs), layouts=layouts, seed=seed, sets=sets, rollouts=rollouts
     )
     summary["terminated"] = isinstance(interrupt, Terminated)
+    # which signal terminated it (SIGTERM, SIGHUP), for the exit status; None if none did
+    summary["signal"] = (
+        signal.Signals(interrupt.signum).name if isinstance(interrupt, Terminated) else None
+    )
     summary["worker_died"] = isinstance(interrupt, WorkerDied)
     return summary, results
 

@@ -72,7 +72,7 @@ def write_outputs(
         writer = csv.DictWriter(text, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    # Every file is made before any is written, and Ctrl-C or SIGTERM waits until all three
+    # Every file is made before any is written, and Ctrl-C, SIGTERM or SIGHUP waits until all three
     # are, so neither a failure nor an interrupt leaves a mix of two runs; results.json goes
     # last, so only a kill in the milliseconds between two writes can.
     files = {

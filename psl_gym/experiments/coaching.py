@@ -353,13 +353,13 @@ def coach_agent(
     """Coach the agent of ``agent_path`` for ``episodes`` episodes (seeds ``seed``, ...) and save
     what it learned to ``out`` after every episode; record them to ``dataset_id`` if given.
 
-    Ctrl-C or SIGTERM takes effect after the current step: the agent file keeps every takeover
-    completed before it, the dataset every episode (the interrupted one truncated there), and
-    the interrupt is raised again. The keyboard coach's escape ends the session there as a
-    normal end: the dataset keeps that episode, truncated, and an overwrite is committed.
-    ``out`` is written with the agent as loaded once the coach and the dataset are ready, so
-    a path that cannot be written fails before any coaching, and a run refused before then
-    leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
+    Ctrl-C, SIGTERM or SIGHUP takes effect after the current step: the agent file keeps every
+    takeover completed before it, the dataset every episode (the interrupted one truncated
+    there), and the interrupt is raised again. The keyboard coach's escape ends the session
+    there as a normal end: the dataset keeps that episode, truncated, and an overwrite is
+    committed. ``out`` is written with the agent as loaded once the coach and the dataset are
+    ready, so a path that cannot be written fails before any coaching, and a run refused before
+    then leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
     ``before_episode(env, index, check)`` runs before each episode's reset (the real robot: a
     person places it).
     """

@@ -28,7 +28,7 @@ def record_dataset(
     ``agent``: anything :func:`make_policy` takes; an agent drives the env at its own
     ``max_speed`` (``env_kwargs`` may not say otherwise). Returns the ``MinariDataset``.
 
-    Ctrl-C or SIGTERM takes effect after the current step (never inside a save) and raises
+    Ctrl-C, SIGTERM or SIGHUP takes effect after the current step (never inside a save) and raises
     :class:`RecordingInterrupted`, whose message says what was kept: a new dataset keeps its
     completed episodes; an ``overwrite`` leaves the old dataset as it was and discards the new
     episodes. ``any_env``: let an agent drive an env it was not trained on
@@ -75,7 +75,7 @@ def record_dataset(
 
 
 class RecordingInterrupted(KeyboardInterrupt):
-    """A recording stopped by Ctrl-C or SIGTERM; the message says what the dataset kept."""
+    """A recording stopped by Ctrl-C, SIGTERM or SIGHUP; the message says what the dataset kept."""
 
 
 class RecordingTerminated(RecordingInterrupted, Terminated):

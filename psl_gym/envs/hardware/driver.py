@@ -360,9 +360,12 @@ class KheperaDriver:
     def _read_line(self, deadline: float) -> bytes:
         """The next line by ``deadline``; one begun by then may end until ``line_time_s``
         after it (once per deadline, so a command keeps to its budget)."""
+        late = time.monotonic() >= deadline  # what is pending now may have begun after it
         line = self._read_raw_line(deadline)
-        if line and len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):  # begun in time
+        if line and len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):
             self._pending[:0] = line
+            if late:  # not begun in time: no reply in time
+                return b""
             line = self._read_raw_line(deadline + self.line_time_s)
         return line
 
