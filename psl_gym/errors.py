@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
 import signal
-import sys
 
 
 class InputError(ValueError):
@@ -62,28 +60,28 @@ def interrupt_for(signum: int) -> KeyboardInterrupt:
 
 
 def leave_a_lost_terminal() -> None:
-    """After SIGHUP a terminal may be gone, and every write to it fails (EIO), the command's
-    last message and its exit status with it: stdout and stderr on a terminal go to the null
-    device from here on. (POSIX only, as SIGHUP is.)"""
-    for stream in (sys.stdout, sys.stderr):
+    """After SIGHUP, where the terminal is gone every write to it fails (EIO), the command's
+    last message and its exit status with it: stdout and stderr on a terminal that hung up go
+    to the null device from here on. A live terminal (a ``kill -HUP``) is left as it is.
+
+    It runs inside signal handlers, so it only swaps file descriptors: no flush, which could
+    re-enter a write the signal interrupted. (POSIX only, as SIGHUP is.)"""
+    for fd in (1, 2):
         try:
-            if stream is None or not _on_a_terminal(stream.fileno()):
-                continue
-            with contextlib.suppress(OSError):
-                stream.flush()  # what it can of what was written before
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, stream.fileno())
-            os.close(null)
-        except (OSError, ValueError):  # no file descriptor: nothing to leave
+            if _hung_up(fd):
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, fd)
+                os.close(null)
+        except Exception:  # noqa: BLE001  (a handler must not fail: the signal would be lost)
             pass
 
 
-def _on_a_terminal(fd: int) -> bool:
-    """Whether ``fd`` is a terminal, live or hung up (where ``isatty`` says no)."""
+def _hung_up(fd: int) -> bool:
+    """Whether ``fd`` is a terminal that hung up (its attributes can no longer be read)."""
     import termios
 
     try:
         termios.tcgetattr(fd)
     except termios.error as exc:
-        return exc.args[0] == errno.EIO  # a terminal that hung up; else no terminal
-    return True
+        return exc.args[0] == errno.EIO
+    return False

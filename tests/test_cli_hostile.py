@@ -215,6 +215,43 @@ def test_ctrl_c_while_starting_up_exits_130_without_a_traceback(tmp_path, monkey
     assert signal.getsignal(signal.SIGTERM) is before  # the handler is put back
 
 
+def test_only_a_terminal_that_hung_up_is_left_for_the_null_device():
+    """After SIGHUP, output goes on to a live terminal (``kill -HUP`` from another shell) and
+    to pipes and files; only a terminal that hung up, where every write fails, is swapped."""
+    from psl_gym.errors import _hung_up
+
+    master, slave = os.openpty()
+    try:
+        assert not _hung_up(slave)
+        os.close(master)
+        master = None
+        assert _hung_up(slave)  # its attributes no longer read: EIO
+    finally:
+        os.close(slave)
+        if master is not None:
+            os.close(master)
+    reader, writer = os.pipe()
+    assert not _hung_up(writer)
+    os.close(reader)
+    os.close(writer)
+
+
+def test_benchmark_workers_leave_signals_to_the_parent_but_keep_an_ignored_one():
+    """``nohup``: the hang-up's SIGHUP would otherwise kill the workers, and the run with them."""
+    code = (
+        "import signal, sys\n"
+        "from psl_gym.experiments.benchmark import _leave_signals_to_the_parent\n"
+        "signal.signal(signal.SIGHUP, signal.SIG_IGN)\n"
+        "signal.signal(signal.SIGTERM, lambda *a: None)\n"
+        "_leave_signals_to_the_parent()\n"
+        "print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN,"
+        " signal.getsignal(signal.SIGHUP) == signal.SIG_IGN,"
+        " signal.getsignal(signal.SIGTERM) == signal.SIG_DFL)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.stdout.split() == ["True", "True", "True"], done.stderr
+
+
 def test_ctrl_c_in_a_command_exits_130(monkeypatch, capsys):
     from psl_gym.cli import evaluate
 

@@ -232,6 +232,32 @@ def test_late_replies_trickling_in_keep_the_commands_budget(scripted):
         assert time.monotonic() - started <= khepera.command_budget_s + 0.5
 
 
+def test_the_tail_of_a_line_given_up_is_not_taken_for_the_retrys_reply(scripted):
+    """E's late reply straddles N's deadline, and N's own reply follows it: N gives the line up
+    as no reply in time, discards the input and retries; the line's tail, arriving after the
+    discard, has no reply's letter and is dropped, not refused as N's reply."""
+    asked = {b"E": 0, b"N": 0}
+
+    def respond(line):
+        if line == b"B":
+            return b"b,5.02,5.01\r\n"
+        if line in asked:
+            asked[line] += 1
+        if line == b"E":  # the first reply late (the retry reads it), the retry's later still
+            if asked[line] == 1:
+                return [0.25, b"e,0,0\r\n"]
+            return [0.15, b"e,0,", 0.1, b"0\r\nn,1,2,", 0.1, b"3,4,5,6,7,8\r\n"]
+        if line == b"N":
+            return b"" if asked[line] == 1 else b"n,1,2,3,4,5,6,7,8\r\n"
+        return b"d\r\n"
+
+    robot = scripted(respond)
+    with KheperaDriver(robot.port, baudrate=1200, timeout_s=0.2, retries=1) as khepera:
+        assert khepera.read_speeds() == (0, 0)
+        assert khepera.read_proximity() == (1, 2, 3, 4, 5, 6, 7, 8)
+    assert robot.requests[1:] == [b"E", b"E", b"N", b"N", b"D,0,0"]
+
+
 def test_a_line_longer_than_any_reply_is_refused_as_such(scripted):
     long_reply = b"n," + b"9" * 300 + b",2,3,4,5,6,7,8\r\n"
 

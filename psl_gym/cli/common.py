@@ -43,6 +43,8 @@ def placement_prompt(episodes: int) -> BeforeEpisode | None:
         if not isinstance(robot, KheperaSerialEnv):
             return  # a simulated env places its robot itself
         robot.stop()  # an episode's end leaves the wheels turning until the next reset
+        check()
+        _drop_typed_ahead()  # an Enter pressed during the episode places nothing
         _say_at_the_terminal(
             f"episode {index + 1} of {episodes}: place the robot at the start, then press Enter "
             "(Ctrl-C stops)"
@@ -80,37 +82,57 @@ def _say_at_the_terminal(text: str) -> None:
         tqdm.write(text, file=sys.stderr)
 
 
-def _wait_for_enter(check: Callable[[], None]) -> None:
-    """Wait for a line typed from now on, polling: under DeferredInterrupts a Ctrl-C only sets a
-    flag, and a blocking read would go on waiting; ``check()`` raises it here, where nothing is
-    half written. Lines typed ahead (during the episode) are dropped. The end of input (Ctrl-D,
-    the terminal gone) stops the command: no one is there to place the robot."""
-    if os.name == "nt":  # select() takes sockets only there
+def _drop_typed_ahead() -> None:
+    """Forget what was typed at the terminal so far. A terminal gone stops the command."""
+    if os.name == "nt":
         import msvcrt
 
         while msvcrt.kbhit():
             msvcrt.getwch()
+        return
+    import termios
+
+    try:
+        termios.tcflush(sys.stdin.fileno(), termios.TCIFLUSH)
+    except termios.error:  # hung up: no one is there to place the robot
+        raise KeyboardInterrupt from None
+
+
+def _wait_for_enter(check: Callable[[], None]) -> None:
+    """Wait for Enter, polling: under DeferredInterrupts a Ctrl-C only sets a flag, and a
+    blocking read would go on waiting; ``check()`` raises it here, where nothing is half written.
+    The end of input (Ctrl-D, the terminal gone) stops the command: no one is there to place
+    the robot. Ctrl-C and Ctrl-D typed as bytes (a terminal in raw mode) count as themselves."""
+    if os.name == "nt":  # select() takes sockets only there
+        import msvcrt
+
         while True:
             while not msvcrt.kbhit():
                 check()
                 time.sleep(0.1)
-            key = msvcrt.getwch()
-            if key in ("\r", "\n"):
+            typed = msvcrt.getwch().encode("utf-8", "replace")
+            check()
+            if _answered(typed):
                 return
-            if key in ("\x04", "\x1a"):  # Ctrl-D, Ctrl-Z
-                raise KeyboardInterrupt
-    import termios
-
     fd = sys.stdin.fileno()
-    termios.tcflush(fd, termios.TCIFLUSH)
     while True:
         while not select.select([fd], [], [], 0.25)[0]:
             check()
-        typed = os.read(fd, 1024)  # not readline(): "abc" then Ctrl-D would block it
-        if not typed:
-            raise KeyboardInterrupt
-        if b"\n" in typed:
+        try:
+            typed = os.read(fd, 1024)  # not readline(): "abc" then Ctrl-D would block it
+        except OSError:  # hung up
+            typed = b""
+        check()  # a signal that came with it (a hang-up's SIGHUP) says more than the bytes
+        if _answered(typed):
             return
+
+
+def _answered(typed: bytes) -> bool:
+    """Whether ``typed`` ends the wait: Enter (True); the end of input, Ctrl-C, Ctrl-D or Ctrl-Z
+    stop the command (KeyboardInterrupt); anything else is no answer (False)."""
+    if not typed or any(key in typed for key in (b"\x03", b"\x04", b"\x1a")):
+        raise KeyboardInterrupt
+    return b"\n" in typed or b"\r" in typed
 
 
 class CommandError(Exception):

@@ -146,10 +146,10 @@ class DeferredInterrupts:
         self._previous: dict[int, Any] = {}
 
     def _handle(self, signum: int, frame: Any) -> None:
-        if signum != signal.SIGTERM and signum in TERMINATING_SIGNALS:
-            leave_a_lost_terminal()  # SIGHUP: the step goes on, and must not write to it
         self.interrupted = True
         self.signum = self.signum or signum
+        if signum != signal.SIGTERM and signum in TERMINATING_SIGNALS:
+            leave_a_lost_terminal()  # SIGHUP: the step goes on, and must not write to it
 
     # Tells a handler that chains to this one (KheperaSerial-v0's signal hooks) not to raise
     # mid-step: this one raises at the next check.

@@ -525,10 +525,12 @@ def _run_in_processes(
 def _leave_signals_to_the_parent() -> None:
     """A worker ignores Ctrl-C (the terminal sends it to the whole process group) and dies at
     once of SIGTERM or SIGHUP: the parent handles them and terminates its workers, which would
-    otherwise print a traceback each from the parent's handlers they inherit."""
+    otherwise print a traceback each from the parent's handlers they inherit. A signal the
+    parent ignores (``nohup``: SIGHUP) stays ignored."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for signum in TERMINATING_SIGNALS:
-        signal.signal(signum, signal.SIG_DFL)
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, signal.SIG_DFL)
 
 
 def benchmark(

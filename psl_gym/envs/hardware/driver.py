@@ -136,6 +136,8 @@ class KheperaDriver:
         self.line_time_s = LONGEST_REPLY_BYTES * BITS_PER_BYTE / int(baudrate) + LINE_SLACK_S
         self.banner: list[bytes] = []
         self._pending = bytearray()  # bytes read past the end of the last line
+        # A line was given up half read: its tail may still come, after the input was discarded
+        self._mid_line = False
         # Letters of the requests sent whose replies have not been read, oldest first.
         self._outstanding: list[str] = []
         self._dead = False  # a whole command went unanswered: no retries until a reply comes
@@ -346,11 +348,16 @@ class KheperaDriver:
             if len(line) > MAX_REPLY_BYTES:
                 raise ProtocolError(f"a line longer than any reply ({MAX_REPLY_BYTES} bytes)", line)
             if not line.endswith(b"\n"):
+                self._mid_line = True
                 waited_s = self.timeout_s + self.line_time_s
                 raise ProtocolError(f"incomplete reply within {waited_s:.3g} s", line)
             if not line.endswith(REPLY_END):
                 raise ProtocolError("reply not ended by \\r\\n", line)
             replied = _reply_letter(line)
+            if self._mid_line:  # the first line since: a tail, if it has no reply's letter
+                self._mid_line = False
+                if not replied:
+                    continue
             if replied == letter or replied not in self._outstanding[:-1]:
                 self._answered(letter)
                 return line
@@ -364,7 +371,8 @@ class KheperaDriver:
         line = self._read_raw_line(deadline)
         if line and len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):
             self._pending[:0] = line
-            if late:  # not begun in time: no reply in time
+            if late:  # not begun in time: no reply in time, and its tail is to be dropped
+                self._mid_line = True
                 return b""
             line = self._read_raw_line(deadline + self.line_time_s)
         return line
