@@ -68,7 +68,7 @@ def leave_a_lost_terminal() -> None:
     re-enter a write the signal interrupted. (POSIX only, as SIGHUP is.)"""
     for fd in (1, 2):
         try:
-            if _hung_up(fd):
+            if terminal_hung_up(fd):
                 null = os.open(os.devnull, os.O_WRONLY)
                 os.dup2(null, fd)
                 os.close(null)
@@ -76,7 +76,7 @@ def leave_a_lost_terminal() -> None:
             pass
 
 
-def _hung_up(fd: int) -> bool:
+def terminal_hung_up(fd: int) -> bool:
     """Whether ``fd`` is a terminal that hung up (its attributes can no longer be read)."""
     import termios
 

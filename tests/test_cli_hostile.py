@@ -218,7 +218,7 @@ def test_ctrl_c_while_starting_up_exits_130_without_a_traceback(tmp_path, monkey
 def test_only_a_terminal_that_hung_up_is_left_for_the_null_device():
     """After SIGHUP, output goes on to a live terminal (``kill -HUP`` from another shell) and
     to pipes and files; only a terminal that hung up, where every write fails, is swapped."""
-    from psl_gym.errors import _hung_up
+    from psl_gym.errors import terminal_hung_up as _hung_up
 
     master, slave = os.openpty()
     try:
@@ -237,12 +237,13 @@ def test_only_a_terminal_that_hung_up_is_left_for_the_null_device():
 
 
 def test_benchmark_workers_leave_signals_to_the_parent_but_keep_an_ignored_one():
-    """``nohup``: the hang-up's SIGHUP would otherwise kill the workers, and the run with them."""
+    """``nohup``: the hang-up's SIGHUP would otherwise kill the workers, and the run with them;
+    SIGTERM is how the parent stops them, so not even an ignored one stays ignored."""
     code = (
         "import signal, sys\n"
         "from psl_gym.experiments.benchmark import _leave_signals_to_the_parent\n"
         "signal.signal(signal.SIGHUP, signal.SIG_IGN)\n"
-        "signal.signal(signal.SIGTERM, lambda *a: None)\n"
+        "signal.signal(signal.SIGTERM, signal.SIG_IGN)\n"
         "_leave_signals_to_the_parent()\n"
         "print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN,"
         " signal.getsignal(signal.SIGHUP) == signal.SIG_IGN,"

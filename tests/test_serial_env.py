@@ -463,18 +463,36 @@ IN_A_TERMINAL = DEFAULT_SIGHUP + textwrap.dedent(
     runpy.run_module("psl_gym", run_name="__main__")
     """
 )
+# The same under a shell: the hang-up's SIGHUP goes to the session's leader, which passes it on
+# to its job 0.2 s later; the job's exit status goes to the file $STATUS_FILE.
+UNDER_A_SHELL = DEFAULT_SIGHUP + textwrap.dedent(
+    """
+    import fcntl, os, signal, subprocess, sys, termios, time
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+    job = subprocess.Popen([sys.executable, "-m", "psl_gym", *sys.argv[1:]])
+
+    def pass_it_on(signum, frame):
+        time.sleep(0.2)
+        job.send_signal(signal.SIGHUP)
+
+    signal.signal(signal.SIGHUP, pass_it_on)
+    status = job.wait()
+    with open(os.environ["STATUS_FILE"], "w") as file:
+        file.write(str(status))
+    """
+)
 
 
 class Terminal:
     """A command run in a pseudo-terminal of its own (stdin), as a person at a terminal runs it."""
 
-    def __init__(self, argv, env=None, output_to_the_terminal=False):
+    def __init__(self, argv, env=None, output_to_the_terminal=False, under_a_shell=False):
         self.master, slave = os.openpty()
         # 24 rows of 80 columns: at 0 x 0, a new pty's size, tqdm draws an empty bar
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
         output = slave if output_to_the_terminal else subprocess.PIPE
         self.process = subprocess.Popen(
-            [sys.executable, "-c", IN_A_TERMINAL, *argv],
+            [sys.executable, "-c", UNDER_A_SHELL if under_a_shell else IN_A_TERMINAL, *argv],
             stdin=slave,
             stdout=output,
             stderr=output,
@@ -636,6 +654,26 @@ def test_a_terminal_gone_in_the_middle_of_a_recording_exits_129_and_keeps_it(tmp
         assert load_dataset("long-v0").total_episodes >= 1
     finally:
         del os.environ["MINARI_DATASETS_PATH"]
+
+
+def test_a_terminal_gone_at_the_placement_prompt_is_sighups_end(psl_agent, robot, tmp_path):
+    """Under a shell the prompt's read sees the end of input before the SIGHUP arrives: still
+    129, and no traceback from a last message written to the dead terminal (which made it 1)."""
+    agent_file = tmp_path / "agent.json"
+    psl_agent.save(agent_file)
+    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
+    argv += ["--no-progress", f"--env-kwarg=port={robot.port}"]
+    status = tmp_path / "status"
+    env = {"STATUS_FILE": str(status)}
+    terminal = Terminal(argv, env=env, output_to_the_terminal=True, under_a_shell=True)
+    try:
+        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
+        terminal.hang_up()
+        terminal.process.wait(timeout=20)
+    finally:
+        terminal.close()
+    assert status.read_text() == "129"
+    assert b"N" not in robot.requests and robot.requests[-1] == b"D,0,0"
 
 
 def test_the_end_of_input_at_the_placement_prompt_stops_the_command(psl_agent, robot, tmp_path):

@@ -232,7 +232,12 @@ def test_late_replies_trickling_in_keep_the_commands_budget(scripted):
         assert time.monotonic() - started <= khepera.command_budget_s + 0.5
 
 
-def test_the_tail_of_a_line_given_up_is_not_taken_for_the_retrys_reply(scripted):
+@pytest.mark.parametrize(
+    ("head", "tail"),
+    [(b"n,1,2,", b"3,4,5,6,7,8\r\n"), (b"n,1,2,3,4,5,6,7,8\r", b"\n")],
+    ids=["mid-line", "between-cr-and-lf"],
+)
+def test_the_tail_of_a_line_given_up_is_not_taken_for_the_retrys_reply(scripted, head, tail):
     """E's late reply straddles N's deadline, and N's own reply follows it: N gives the line up
     as no reply in time, discards the input and retries; the line's tail, arriving after the
     discard, has no reply's letter and is dropped, not refused as N's reply."""
@@ -246,7 +251,7 @@ def test_the_tail_of_a_line_given_up_is_not_taken_for_the_retrys_reply(scripted)
         if line == b"E":  # the first reply late (the retry reads it), the retry's later still
             if asked[line] == 1:
                 return [0.25, b"e,0,0\r\n"]
-            return [0.15, b"e,0,", 0.1, b"0\r\nn,1,2,", 0.1, b"3,4,5,6,7,8\r\n"]
+            return [0.15, b"e,0,", 0.1, b"0\r\n" + head, 0.1, tail]
         if line == b"N":
             return b"" if asked[line] == 1 else b"n,1,2,3,4,5,6,7,8\r\n"
         return b"d\r\n"

@@ -21,7 +21,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-from psl_gym.errors import TERMINATING_SIGNALS, Terminated, interrupt_for
+from psl_gym.errors import TERMINATING_SIGNALS, Terminated, interrupt_for, leave_a_lost_terminal
 
 # subcommand -> module that implements it
 COMMANDS: dict[str, str] = {
@@ -118,14 +118,22 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 return int(args._run(args) or 0)
             except CommandError as exc:
-                print(f"{command}: {exc}", file=sys.stderr)
+                _last_words(f"{command}: {exc}")
                 return 2
     except Terminated as terminated:  # SIGTERM or SIGHUP
-        print(f"{command}: terminated ({signal.Signals(terminated.signum).name})", file=sys.stderr)
+        _last_words(f"{command}: terminated ({signal.Signals(terminated.signum).name})")
         return 128 + terminated.signum
     except KeyboardInterrupt:
-        print(f"{command}: interrupted", file=sys.stderr)
+        _last_words(f"{command}: interrupted")
         return EXIT_INTERRUPTED
+
+
+def _last_words(message: str) -> None:
+    """The message a command ends with, on stderr; where the terminal hung up (its SIGHUP may
+    come after the command saw the end of its input), dropped, not a traceback and status 1."""
+    leave_a_lost_terminal()
+    with contextlib.suppress(OSError):
+        print(message, file=sys.stderr)
 
 
 if __name__ == "__main__":

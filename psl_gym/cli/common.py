@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import select
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -95,7 +97,7 @@ def _drop_typed_ahead() -> None:
     try:
         termios.tcflush(sys.stdin.fileno(), termios.TCIFLUSH)
     except termios.error:  # hung up: no one is there to place the robot
-        raise KeyboardInterrupt from None
+        _stop_for_the_end_of_input(sys.stdin.fileno())
 
 
 def _wait_for_enter(check: Callable[[], None]) -> None:
@@ -110,9 +112,12 @@ def _wait_for_enter(check: Callable[[], None]) -> None:
             while not msvcrt.kbhit():
                 check()
                 time.sleep(0.1)
-            typed = msvcrt.getwch().encode("utf-8", "replace")
+            key = msvcrt.getwch()
+            if key in ("\x00", "\xe0"):  # a special key: its scan code comes next
+                msvcrt.getwch()
+                continue
             check()
-            if _answered(typed):
+            if _answered(key.encode("utf-8", "replace")):
                 return
     fd = sys.stdin.fileno()
     while True:
@@ -120,17 +125,31 @@ def _wait_for_enter(check: Callable[[], None]) -> None:
             check()
         try:
             typed = os.read(fd, 1024)  # not readline(): "abc" then Ctrl-D would block it
-        except OSError:  # hung up
-            typed = b""
-        check()  # a signal that came with it (a hang-up's SIGHUP) says more than the bytes
+        except OSError as exc:
+            if exc.errno != errno.EIO:
+                raise
+            typed = b""  # hung up
+        check()
+        if not typed:
+            _stop_for_the_end_of_input(fd)
         if _answered(typed):
             return
 
 
+def _stop_for_the_end_of_input(fd: int) -> None:
+    """No one is there to place the robot: a terminal that hung up ends the command as the
+    SIGHUP on its way will (exit 129; output to it dropped), Ctrl-D as Ctrl-C does."""
+    from psl_gym.errors import interrupt_for, terminal_hung_up
+
+    if terminal_hung_up(fd):
+        raise interrupt_for(signal.SIGHUP)
+    raise KeyboardInterrupt
+
+
 def _answered(typed: bytes) -> bool:
-    """Whether ``typed`` ends the wait: Enter (True); the end of input, Ctrl-C, Ctrl-D or Ctrl-Z
-    stop the command (KeyboardInterrupt); anything else is no answer (False)."""
-    if not typed or any(key in typed for key in (b"\x03", b"\x04", b"\x1a")):
+    """Whether ``typed`` ends the wait: Enter (True); Ctrl-C, Ctrl-D or Ctrl-Z stop the command
+    (KeyboardInterrupt); anything else is no answer (False)."""
+    if any(key in typed for key in (b"\x03", b"\x04", b"\x1a")):
         raise KeyboardInterrupt
     return b"\n" in typed or b"\r" in typed
 

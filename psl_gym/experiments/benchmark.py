@@ -524,12 +524,12 @@ def _run_in_processes(
 
 def _leave_signals_to_the_parent() -> None:
     """A worker ignores Ctrl-C (the terminal sends it to the whole process group) and dies at
-    once of SIGTERM or SIGHUP: the parent handles them and terminates its workers, which would
-    otherwise print a traceback each from the parent's handlers they inherit. A signal the
-    parent ignores (``nohup``: SIGHUP) stays ignored."""
+    once of SIGTERM or SIGHUP: the parent handles them and terminates its workers (SIGTERM),
+    which would otherwise print a traceback each from the parent's handlers they inherit. A
+    SIGHUP the parent ignores (``nohup``) stays ignored."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for signum in TERMINATING_SIGNALS:
-        if signal.getsignal(signum) is not signal.SIG_IGN:
+        if signum == signal.SIGTERM or signal.getsignal(signum) is not signal.SIG_IGN:
             signal.signal(signum, signal.SIG_DFL)
 
 

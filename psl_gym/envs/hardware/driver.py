@@ -136,8 +136,7 @@ class KheperaDriver:
         self.line_time_s = LONGEST_REPLY_BYTES * BITS_PER_BYTE / int(baudrate) + LINE_SLACK_S
         self.banner: list[bytes] = []
         self._pending = bytearray()  # bytes read past the end of the last line
-        # A line was given up half read: its tail may still come, after the input was discarded
-        self._mid_line = False
+        self._mid_line = False  # see _discard_input
         # Letters of the requests sent whose replies have not been read, oldest first.
         self._outstanding: list[str] = []
         self._dead = False  # a whole command went unanswered: no retries until a reply comes
@@ -317,6 +316,8 @@ class KheperaDriver:
             )
 
     def _discard_input(self) -> None:
+        # A half line thrown away: its tail, still on its way, is no reply (``_read_reply``)
+        self._mid_line = bool(self._pending) and not self._pending.endswith(b"\n")
         self._pending = bytearray()
         try:
             self._serial.reset_input_buffer()
@@ -348,16 +349,16 @@ class KheperaDriver:
             if len(line) > MAX_REPLY_BYTES:
                 raise ProtocolError(f"a line longer than any reply ({MAX_REPLY_BYTES} bytes)", line)
             if not line.endswith(b"\n"):
-                self._mid_line = True
+                self._pending[:0] = line  # given up: the next command's discard drops it
                 waited_s = self.timeout_s + self.line_time_s
                 raise ProtocolError(f"incomplete reply within {waited_s:.3g} s", line)
-            if not line.endswith(REPLY_END):
-                raise ProtocolError("reply not ended by \\r\\n", line)
             replied = _reply_letter(line)
-            if self._mid_line:  # the first line since: a tail, if it has no reply's letter
+            if self._mid_line:  # the first line since a half line was discarded: its tail?
                 self._mid_line = False
                 if not replied:
                     continue
+            if not line.endswith(REPLY_END):
+                raise ProtocolError("reply not ended by \\r\\n", line)
             if replied == letter or replied not in self._outstanding[:-1]:
                 self._answered(letter)
                 return line
@@ -371,8 +372,7 @@ class KheperaDriver:
         line = self._read_raw_line(deadline)
         if line and len(line) <= MAX_REPLY_BYTES and not line.endswith(b"\n"):
             self._pending[:0] = line
-            if late:  # not begun in time: no reply in time, and its tail is to be dropped
-                self._mid_line = True
+            if late:  # not begun in time: no reply in time (the retry's discard drops it)
                 return b""
             line = self._read_raw_line(deadline + self.line_time_s)
         return line
