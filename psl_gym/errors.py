@@ -77,9 +77,12 @@ def leave_a_lost_terminal() -> None:
 
 
 def terminal_hung_up(fd: int) -> bool:
-    """Whether ``fd`` is a terminal that hung up (its attributes can no longer be read)."""
-    import termios
-
+    """Whether ``fd`` is a terminal that hung up (its attributes can no longer be read); never
+    where there is no termios (Windows, which has no SIGHUP either)."""
+    try:
+        import termios
+    except ImportError:
+        return False
     try:
         termios.tcgetattr(fd)
     except termios.error as exc:

@@ -236,6 +236,24 @@ def test_only_a_terminal_that_hung_up_is_left_for_the_null_device():
     os.close(writer)
 
 
+def test_a_write_that_failed_on_a_terminal_that_hung_up_ends_the_command_as_sighup(monkeypatch):
+    """Under a shell the SIGHUP comes after the writes began to fail: such a failure is no
+    user error (status 2) but the hang-up (129). Any other EIO stays an error."""
+    import errno
+
+    from psl_gym import errors
+    from psl_gym.cli.common import CommandError, user_errors
+
+    monkeypatch.setattr(errors, "leave_a_lost_terminal", lambda: None)  # keep pytest's output
+    monkeypatch.setattr(errors, "terminal_hung_up", lambda fd: fd == 2)
+    with pytest.raises(errors.Terminated) as ended, user_errors():
+        raise OSError(errno.EIO, "Input/output error")
+    assert ended.value.signum == signal.SIGHUP
+    monkeypatch.setattr(errors, "terminal_hung_up", lambda fd: False)
+    with pytest.raises(CommandError, match="Input/output error"), user_errors():
+        raise OSError(errno.EIO, "Input/output error")
+
+
 def test_benchmark_workers_leave_signals_to_the_parent_but_keep_an_ignored_one():
     """``nohup``: the hang-up's SIGHUP would otherwise kill the workers, and the run with them;
     SIGTERM is how the parent stops them, so not even an ignored one stays ignored."""

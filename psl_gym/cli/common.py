@@ -260,10 +260,17 @@ def add_env_kwargs_argument(parser: argparse.ArgumentParser) -> None:
 def user_errors() -> Iterator[None]:
     """Turn bad user input into the CLI's ``CommandError`` (message, no traceback): a bad
     dataset, env or agent file, an output path that cannot be written (``OSError``), a serial
-    port with no robot that answers (``KheperaError``; the env has stopped the motors)."""
+    port with no robot that answers (``KheperaError``; the env has stopped the motors). A write
+    that failed on a terminal that hung up is the hang-up's, whose SIGHUP may come later (a
+    shell passes it on): it ends the command as SIGHUP does."""
     from psl_gym.cli.common import CommandError
+    from psl_gym.errors import interrupt_for, terminal_hung_up
 
     try:
         yield
-    except (InputError, FileFormatError, OSError, KheperaError) as exc:
+    except OSError as exc:
+        if exc.errno == errno.EIO and any(terminal_hung_up(fd) for fd in (0, 1, 2)):
+            raise interrupt_for(signal.SIGHUP) from None
+        raise CommandError(str(exc)) from None
+    except (InputError, FileFormatError, KheperaError) as exc:
         raise CommandError(str(exc)) from None
