@@ -36,6 +36,7 @@ class NotARegularFileError(OSError):
 TERMINATING_SIGNALS: tuple[int, ...] = tuple(
     getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
 )
+HANGUP: int | None = getattr(signal, "SIGHUP", None)  # None on Windows
 
 
 class Terminated(KeyboardInterrupt):
@@ -51,7 +52,7 @@ def interrupt_for(signum: int) -> KeyboardInterrupt:
     """The exception a signal becomes: :class:`Terminated` for SIGTERM and SIGHUP, else
     Ctrl-C's."""
     if signum in TERMINATING_SIGNALS:
-        if signum != signal.SIGTERM:
+        if signum == HANGUP:
             leave_a_lost_terminal()
         terminated = Terminated(f"signal {signal.Signals(signum).name}")
         terminated.signum = signum

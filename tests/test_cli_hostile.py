@@ -242,14 +242,15 @@ def test_a_write_that_failed_on_a_terminal_that_hung_up_ends_the_command_as_sigh
     import errno
 
     from psl_gym import errors
+    from psl_gym.cli import common
     from psl_gym.cli.common import CommandError, user_errors
 
     monkeypatch.setattr(errors, "leave_a_lost_terminal", lambda: None)  # keep pytest's output
-    monkeypatch.setattr(errors, "terminal_hung_up", lambda fd: fd == 2)
+    monkeypatch.setattr(common, "terminal_hung_up", lambda fd: fd == 2)
     with pytest.raises(errors.Terminated) as ended, user_errors():
         raise OSError(errno.EIO, "Input/output error")
     assert ended.value.signum == signal.SIGHUP
-    monkeypatch.setattr(errors, "terminal_hung_up", lambda fd: False)
+    monkeypatch.setattr(common, "terminal_hung_up", lambda fd: False)
     with pytest.raises(CommandError, match="Input/output error"), user_errors():
         raise OSError(errno.EIO, "Input/output error")
 

@@ -408,6 +408,14 @@ def psl_agent():
 
 
 @pytest.fixture
+def agent_file(psl_agent, tmp_path):
+    """``psl_agent`` saved, for the commands that load it."""
+    path = tmp_path / "agent.json"
+    psl_agent.save(path)
+    return path
+
+
+@pytest.fixture
 def simulated_robot():
     """A virtual robot backed by KheperaLoad-v0's world, as ``psl-gym virtual-robot`` runs."""
     from psl_gym.envs.hardware.virtual_robot import make_world
@@ -437,13 +445,9 @@ def test_a_psl_agent_trained_in_simulation_drives_the_virtual_robot(psl_agent, s
     assert robot.world.robot_pose[:2] != start_pose[:2]  # the simulated robot moved
 
 
-def test_psl_gym_evaluate_drives_the_serial_env_unchanged(
-    psl_agent, simulated_robot, tmp_path, capsys
-):
+def test_psl_gym_evaluate_drives_the_serial_env_unchanged(agent_file, simulated_robot, capsys):
     from psl_gym.cli import main
 
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     kwargs = [f"port={simulated_robot.port}", "max_episode_steps=8", f"stage_duration_s={STAGE_S}"]
     argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
     argv += ["--json", "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)]
@@ -534,13 +538,11 @@ class Terminal:
 
 
 def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(
-    psl_agent, simulated_robot, tmp_path
+    agent_file, simulated_robot, tmp_path
 ):
     """Nothing on the robot can put it back at the start: a person does, between episodes,
     with the robot stopped (an episode's end leaves the wheels turning)."""
     robot = simulated_robot
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     kwargs = [f"port={robot.port}", "max_episode_steps=3", f"stage_duration_s={STAGE_S}"]
     argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "2"]
     terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
@@ -559,10 +561,8 @@ def test_evaluate_on_the_real_robot_waits_for_enter_before_each_episode(
     assert robot.requests.count(b"N") == 8 and b"2 episodes\n" in out  # no seed for the robot
 
 
-def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(psl_agent, robot, tmp_path):
+def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(agent_file, robot, tmp_path):
     """Recording defers Ctrl-C to a safe point: the prompt must not wait for Enter first."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
     argv += ["--episodes", "2", "--no-progress", f"--env-kwarg=port={robot.port}"]
     terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
@@ -575,30 +575,7 @@ def test_ctrl_c_at_the_placement_prompt_stops_a_recording_at_once(psl_agent, rob
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
 
 
-def test_sighup_during_a_recording_on_the_robot_exits_129_and_keeps_the_dataset_whole(
-    psl_agent, robot, tmp_path
-):
-    """Recording defers SIGHUP as it does SIGTERM: the step ends, then the command."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
-    argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
-    argv += ["--episodes", "1", "--no-progress", f"--env-kwarg=port={robot.port}"]
-    terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
-    try:
-        assert terminal.wait_for("episode 1 of 1: place the robot at the start")
-        os.write(terminal.master, b"\n")
-        assert robot.wait_for(lambda r: r.requests.count(b"N") > 3, timeout_s=20.0)
-        terminal.process.send_signal(signal.SIGHUP)
-        assert terminal.process.wait(timeout=10) == 129
-        assert terminal.wait_for("psl-gym record: terminated (SIGHUP)")
-    finally:
-        terminal.close()
-    assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)
-
-
-def test_an_enter_typed_during_an_episode_does_not_place_the_next(psl_agent, robot, tmp_path):
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
+def test_an_enter_typed_during_an_episode_does_not_place_the_next(agent_file, robot, tmp_path):
     kwargs = [f"port={robot.port}", "max_episode_steps=100", f"stage_duration_s={STAGE_S}"]
     argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "2"]
     terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
@@ -616,11 +593,9 @@ def test_an_enter_typed_during_an_episode_does_not_place_the_next(psl_agent, rob
         terminal.close()
 
 
-def test_ctrl_c_at_the_prompt_after_text_and_ctrl_d_still_stops(psl_agent, robot, tmp_path):
+def test_ctrl_c_at_the_prompt_after_text_and_ctrl_d_still_stops(agent_file, robot, tmp_path):
     """ "abc" then Ctrl-D hands a read "abc" and no line end: a read that waited for the line
     end would not return, and a deferred Ctrl-C would never be acted on."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     argv = ["record", "KheperaSerial-v0", "--agent", str(agent_file), "--dataset", "robot-v0"]
     argv += ["--episodes", "1", "--no-progress", f"--env-kwarg=port={robot.port}"]
     terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
@@ -656,11 +631,9 @@ def test_a_terminal_gone_in_the_middle_of_a_recording_exits_129_and_keeps_it(tmp
         del os.environ["MINARI_DATASETS_PATH"]
 
 
-def test_a_terminal_gone_at_the_placement_prompt_is_sighups_end(psl_agent, robot, tmp_path):
+def test_a_terminal_gone_at_the_placement_prompt_is_sighups_end(agent_file, robot, tmp_path):
     """Under a shell the prompt's read sees the end of input before the SIGHUP arrives: still
     129, and no traceback from a last message written to the dead terminal (which made it 1)."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
     argv += ["--no-progress", f"--env-kwarg=port={robot.port}"]
     status = tmp_path / "status"
@@ -676,10 +649,8 @@ def test_a_terminal_gone_at_the_placement_prompt_is_sighups_end(psl_agent, robot
     assert b"N" not in robot.requests and robot.requests[-1] == b"D,0,0"
 
 
-def test_the_end_of_input_at_the_placement_prompt_stops_the_command(psl_agent, robot, tmp_path):
+def test_the_end_of_input_at_the_placement_prompt_stops_the_command(agent_file, robot, tmp_path):
     """Ctrl-D (or a terminal gone): no one is there to place the robot, so no episode starts."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
     argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
     terminal = Terminal([*argv, "--no-progress", f"--env-kwarg=port={robot.port}"])
     try:
@@ -691,20 +662,23 @@ def test_the_end_of_input_at_the_placement_prompt_stops_the_command(psl_agent, r
     assert b"N" not in robot.requests and robot.requests[-1] == b"D,0,0"
 
 
-def test_sighup_to_a_command_driving_the_robot_stops_it_and_exits_129(psl_agent, robot, tmp_path):
-    """The terminal (or the ssh session) that ran the command is gone."""
-    agent_file = tmp_path / "agent.json"
-    psl_agent.save(agent_file)
-    argv = ["evaluate", "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
-    kwargs = [f"port={robot.port}", f"stage_duration_s={STAGE_S}"]
-    terminal = Terminal([*argv, "--no-progress", *(f"--env-kwarg={kwarg}" for kwarg in kwargs)])
+@pytest.mark.parametrize("command", ["evaluate", "record"])
+def test_sighup_to_a_command_driving_the_robot_stops_it_and_exits_129(
+    agent_file, robot, tmp_path, command
+):
+    """The terminal (or the ssh session) that ran the command is gone; recording defers SIGHUP
+    as it does SIGTERM: the step ends, then the command."""
+    argv = [command, "KheperaSerial-v0", "--agent", str(agent_file), "--episodes", "1"]
+    argv += [*(["--dataset", "robot-v0"] if command == "record" else []), "--no-progress"]
+    argv += [f"--env-kwarg=port={robot.port}", f"--env-kwarg=stage_duration_s={STAGE_S}"]
+    terminal = Terminal(argv, env={"MINARI_DATASETS_PATH": str(tmp_path)})
     try:
         assert terminal.wait_for("episode 1 of 1: place the robot at the start")
         os.write(terminal.master, b"\n")
         assert robot.wait_for(lambda r: r.requests.count(b"N") > 3, timeout_s=20.0)
         terminal.process.send_signal(signal.SIGHUP)
         assert terminal.process.wait(timeout=10) == 129
-        assert terminal.wait_for("psl-gym evaluate: terminated (SIGHUP)")
+        assert terminal.wait_for(f"psl-gym {command}: terminated (SIGHUP)")
     finally:
         terminal.close()
     assert robot.wait_for(lambda r: r.requests[-1:] == [b"D,0,0"], timeout_s=5.0)

@@ -8,14 +8,19 @@ import errno
 import json
 import os
 import select
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 from psl_gym.envs.hardware.protocol import KheperaError
-from psl_gym.errors import FileFormatError, InputError
+from psl_gym.errors import (
+    HANGUP,
+    FileFormatError,
+    InputError,
+    interrupt_for,
+    terminal_hung_up,
+)
 
 if TYPE_CHECKING:
     from psl_gym.data.episodes import BeforeEpisode
@@ -74,7 +79,7 @@ def _say_at_the_terminal(text: str) -> None:
     where stderr goes to a file."""
     from tqdm import tqdm
 
-    if sys.stderr is not None and sys.stderr.isatty() or os.name != "posix":
+    if os.name != "posix" or (sys.stderr is not None and sys.stderr.isatty()):
         tqdm.write(text, file=sys.stderr)
         return
     try:
@@ -139,10 +144,8 @@ def _wait_for_enter(check: Callable[[], None]) -> None:
 def _stop_for_the_end_of_input(fd: int) -> None:
     """No one is there to place the robot: a terminal that hung up ends the command as the
     SIGHUP on its way will (exit 129; output to it dropped), Ctrl-D as Ctrl-C does."""
-    from psl_gym.errors import interrupt_for, terminal_hung_up
-
     if terminal_hung_up(fd):
-        raise interrupt_for(signal.SIGHUP)
+        raise interrupt_for(HANGUP)
     raise KeyboardInterrupt
 
 
@@ -264,13 +267,12 @@ def user_errors() -> Iterator[None]:
     that failed on a terminal that hung up is the hang-up's, whose SIGHUP may come later (a
     shell passes it on): it ends the command as SIGHUP does."""
     from psl_gym.cli.common import CommandError
-    from psl_gym.errors import interrupt_for, terminal_hung_up
 
     try:
         yield
     except OSError as exc:
         if exc.errno == errno.EIO and any(terminal_hung_up(fd) for fd in (0, 1, 2)):
-            raise interrupt_for(signal.SIGHUP) from None
+            raise interrupt_for(HANGUP) from None
         raise CommandError(str(exc)) from None
     except (InputError, FileFormatError, KheperaError) as exc:
         raise CommandError(str(exc)) from None

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from psl_gym.errors import TERMINATING_SIGNALS, interrupt_for, leave_a_lost_terminal
+from psl_gym.errors import HANGUP, TERMINATING_SIGNALS, interrupt_for, leave_a_lost_terminal
 
 # Called before each episode's reset with the env, the episode's index and a ``check()`` that
 # raises a deferred Ctrl-C: where a person places the robot by hand (the real one), they do it
@@ -148,8 +148,8 @@ class DeferredInterrupts:
     def _handle(self, signum: int, frame: Any) -> None:
         self.interrupted = True
         self.signum = self.signum or signum
-        if signum != signal.SIGTERM and signum in TERMINATING_SIGNALS:
-            leave_a_lost_terminal()  # SIGHUP: the step goes on, and must not write to it
+        if signum == HANGUP:
+            leave_a_lost_terminal()  # the step goes on, and must not write to a dead terminal
 
     # Tells a handler that chains to this one (KheperaSerial-v0's signal hooks) not to raise
     # mid-step: this one raises at the next check.

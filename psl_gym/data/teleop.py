@@ -152,12 +152,9 @@ class TeleopSession:
         self._draw()
         if terminated or truncated:
             self._end_episode(keep=True)
-        self._tick()
-        return self.running
-
-    def _tick(self) -> None:
         if self.fps:
             self.clock.tick(self.fps)
+        return self.running
 
     def run(self) -> int:
         """Run until the teacher quits (or ``max_episodes`` are kept); returns episodes kept."""
