@@ -5,6 +5,7 @@ through a real pseudo-terminal."""
 import copy
 import os
 import pickle
+import re
 import select
 import signal
 import threading
@@ -305,6 +306,22 @@ def test_the_banner_kept_is_bounded(scripted):
     )
     with KheperaDriver(robot.port, timeout_s=1.0) as khepera:
         assert len(khepera.banner) == driver.MAX_BANNER_LINES and khepera.banner[-1] == b"x\r\n"
+
+
+@pytest.mark.parametrize(
+    ("respond", "says"),
+    [
+        (lambda line: line + b"\r", "the port echoes"),  # a loopback plug: the request back
+        (lambda line: line + b"\r\n", "the port echoes"),
+        (lambda line: b"\xf8\x80\x1e\r\n", "is the baud right?"),  # a wrong baud garbles
+    ],
+    ids=["echo", "echo-crlf", "garbled"],
+)
+def test_a_port_that_answers_but_not_as_sercom_is_told_apart(scripted, respond, says):
+    """An echoing port was told "is the baud right?", which sends a user to the wrong fix."""
+    robot = scripted(respond)
+    with pytest.raises(ProtocolError, match=re.escape(says)):
+        KheperaDriver(robot.port, timeout_s=TIMEOUT_S, retries=1)
 
 
 @pytest.mark.parametrize(

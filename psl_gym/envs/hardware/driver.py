@@ -97,6 +97,12 @@ LINE_SLACK_S = 0.02  # the operating system's delay in passing on bytes that hav
 MAX_OUTSTANDING = 16  # requests remembered as awaiting a reply (for dropping late replies)
 
 
+def _only_echoes(lines: list[bytes], request: bytes) -> bool:
+    """Whether ``lines`` are nothing but ``request`` coming back, whatever the line endings."""
+    text = b"".join(lines).replace(b"\r", b"").replace(b"\n", b"")
+    return bool(text) and text == request * (len(text) // len(request))
+
+
 class KheperaDriver:
     """An open connection to one robot; use as a context manager or call :meth:`close`.
 
@@ -300,6 +306,12 @@ class KheperaDriver:
                     self._answered("B")
                     return parse_reply("B", line)
                 self.banner = [*self.banner[1 - MAX_BANNER_LINES :], line]
+        if self.banner and _only_echoes(self.banner, b"B"):  # a loopback, a cooked tty
+            raise ProtocolError(
+                f"no reply to B from {self.port!r}, only the requests sent coming back: the "
+                "port echoes (a loopback plug, or a terminal not in raw mode?); SerCom does not",
+                b"".join(self.banner[-3:]),
+            )
         if self.banner:  # something answers, but not SerCom: a wrong baud garbles every line
             raise ProtocolError(
                 f"no reply to B from {self.port!r}, only other lines: is the baud right?",
