@@ -698,7 +698,13 @@ def test_teleop_over_the_serial_env_records_a_minari_dataset(robot, tmp_path, mo
     # pygame 2.6 can corrupt a posted event whose Python object is gone: keep them alive.
     keys = [pygame.event.Event(pygame.KEYDOWN, key=key) for key in (pygame.K_UP, pygame.K_RETURN)]
     pygame.event.clear()
-    assert session.step() and robot.requests.count(b"N") == 1  # the reset's: waits for a key
+    assert session.step() and robot.requests.count(b"N") == 2  # waits for a key, reading
+    moved = (900, 800, 700, 600, 500, 400, 300, 200)
+    robot.world.proximity[:] = moved  # the person carries the robot to the start
+    assert session.step()
+    bars = (env.render() != 255).any(axis=2).sum(axis=0).reshape(8, -1).max(axis=1)
+    assert list(bars) == sorted(bars, reverse=True)  # the window shows where it is now
+    robot.world.proximity[:] = PROXIMITY
     pygame.event.post(keys[0])  # the start is read again here, where the person put the robot
     for _ in range(3):
         assert session.step()
@@ -709,7 +715,7 @@ def test_teleop_over_the_serial_env_records_a_minari_dataset(robot, tmp_path, mo
     episode = load_dataset("robot-v0")[0]
     np.testing.assert_allclose(episode.actions, [COMMANDS["forward"]] * 3)
     assert tuple(episode.observations[0]) == PROXIMITY
-    assert robot.requests.count(b"N") == 1 + 1 + 3  # the first reset, the first key's, 3 steps
+    assert robot.requests.count(b"N") == 3 + 1 + 3  # the waiting stages, the first key's, 3 steps
     assert robot.requests[-1] == b"D,0,0"
 
 

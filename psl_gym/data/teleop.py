@@ -8,12 +8,12 @@ same commands):
     down    back         space  stop
 
 An episode starts at the first command key other than stop: until then nothing is recorded, so
-you can take your time (and, on the real robot, put it at the start: its first observation is
-read at that key). Return ends the episode and keeps it; backspace throws the running episode
-away and starts again; escape (or closing the window) quits, dropping the unfinished episode.
-An episode that ends by itself (task done, time limit) is saved and the next one starts with
-the next seed. Every kept episode goes to the Minari dataset at once, so quitting loses nothing
-kept.
+you can take your time (and, on the real robot, put it at the start: the window shows its
+readings as you move it, and its first observation is read at that key). Return ends the
+episode and keeps it; backspace throws the running episode away and starts again; escape (or
+closing the window) quits, dropping the unfinished episode. An episode that ends by itself
+(task done, time limit) is saved and the next one starts with the next seed. Every kept episode
+goes to the Minari dataset at once, so quitting loses nothing kept.
 
 Without a display SDL opens a window no one sees and the session waits for keys forever, so the
 command first asks :func:`no_display_reason`; :class:`TeleopSession` itself runs on SDL's dummy
@@ -139,6 +139,7 @@ class TeleopSession:
                 return False
         if not self.started:
             if self.command == "stop":  # no key yet: nothing to record
+                self._reset()  # the robot read where it stands now, as the person moves it
                 self._draw()
                 self.clock.tick(self.fps or 1.0 / STAGE_DURATION_S)  # not a core spinning
                 return self.running
