@@ -174,6 +174,9 @@ class AlwaysTeacher:
     def show(self, driver, familiarity):
         pass
 
+    def wait(self):
+        pass
+
 
 def test_a_teacher_that_never_hands_back_is_ended_by_the_time_limit_and_kept(load_agent_file):
     agent = PSLAgent.load(load_agent_file)
@@ -403,6 +406,40 @@ def test_keyboard_tab_takes_over_and_releasing_it_hands_back(datasets_path):
         assert coach.quit
     finally:
         pygame.display.quit()
+
+
+def test_the_keyboard_coachs_window_answers_at_the_placement_prompt_and_escape_ends(
+    load_agent_file, tmp_path, monkeypatch
+):
+    """While the terminal's prompt waited for Enter, the window read no events: the desktop
+    took it for hung, and an escape pressed there ended nothing until after Enter."""
+    waits = []
+    made = []
+    monkeypatch.setattr(
+        coaching, "KeyboardCoach", lambda env: made.append(KeyboardCoach(env)) or made[-1]
+    )
+
+    def person_at_the_prompt(env, index, check):
+        for stage in range(100):  # the prompt's polling: check() every quarter second
+            check()
+            waits.append(stage)
+            if stage == 2:
+                post(pygame.KEYDOWN, pygame.K_ESCAPE)  # escape in the coach's window
+        raise AssertionError("escape in the window did not end the wait")
+
+    pygame.display.init()
+    pygame.event.clear()
+    out = tmp_path / "coached.json.gz"
+    try:
+        report = coach_agent(
+            LOAD, load_agent_file, out, episodes=2, teacher="keyboard", seed=500_004,
+            before_episode=person_at_the_prompt,
+        )  # fmt: skip
+        assert made[0].quit and not pygame.event.peek(pygame.KEYDOWN)  # the window was read
+    finally:
+        pygame.display.quit()
+    assert waits == [0, 1, 2] and report["episodes"] == 0 and not report["interrupted"]
+    assert PSLAgent.load(out).training == PSLAgent.load(load_agent_file).training
 
 
 def test_keyboard_coaching_episode_records_the_drivers(datasets_path):

@@ -129,6 +129,9 @@ class ScriptedCoach:
     def show(self, driver: str, familiarity: float) -> None:
         """Nothing to show: the scripted teacher has no window."""
 
+    def wait(self) -> None:
+        """Between episodes: nothing to keep answering."""
+
 
 class KeyboardCoach:
     """A person at the keyboard: hold tab to take over, steer with the command keys, release
@@ -171,6 +174,15 @@ class KeyboardCoach:
                     self.command, latched = KEY_COMMANDS[name], True
                 elif down and name == QUIT_KEY:
                     self.quit = True
+
+    def wait(self) -> None:
+        """Between episodes (the terminal's placement prompt): keep the window answering, and
+        read its keys, so that escape there ends the session without an Enter."""
+        self._pump()
+        if self.window is not None:
+            self.pygame.display.set_caption(
+                "psl-gym coach: place the robot, then Enter at the terminal | escape quit"
+            )
 
     def wants_control(self, info: dict) -> bool:
         self._pump()
@@ -333,6 +345,18 @@ def stage_needs_teacher(memory: EnvMemory, coach: Any, info: dict) -> bool:
     return memory.needs_help or steps_in
 
 
+class _SessionEnded(Exception):
+    """Escape in the keyboard coach's window while ``before_episode`` waited: a normal end."""
+
+
+def _waiting(coach: Any, interrupts: Any) -> None:
+    """``before_episode``'s check: an interrupt raised, the coach's window kept answering."""
+    interrupts.check()
+    coach.wait()
+    if coach.quit:
+        raise _SessionEnded
+
+
 def coach_agent(
     env_id: str,
     agent_path: str | os.PathLike,
@@ -361,7 +385,8 @@ def coach_agent(
     ready, so a path that cannot be written fails before any coaching, and a run refused before
     then leaves ``out`` as it was. ``any_env``: coach the agent on an env it was not trained on.
     ``before_episode(env, index, check)`` runs before each episode's reset (the real robot: a
-    person places it).
+    person places it); its ``check`` also keeps the keyboard coach's window answering, and
+    escape there ends the session before that episode.
     """
     if episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {episodes}")
@@ -410,7 +435,10 @@ def coach_agent(
             saved = True
             for index, episode_seed in enumerate(seeds):
                 if before_episode is not None:
-                    before_episode(env, index, interrupts.check)
+                    try:
+                        before_episode(env, index, lambda: _waiting(coach, interrupts))
+                    except _SessionEnded:
+                        break
                 episode = coach_episode(
                     env,
                     agent,
