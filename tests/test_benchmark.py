@@ -282,7 +282,11 @@ class Forward:
 
 def train(demos, **options):
     seen.append((len(demos.episodes), sorted(options)))
+    infos.update(key for episode in demos.episodes for info in episode.infos for key in info)
     return Forward()
+
+
+infos = set()
 """
 
 
@@ -303,6 +307,7 @@ def test_a_trainer_of_your_own_learns_from_each_set_and_is_measured_as_any_agent
     assert row["success_rate"] == 0  # it drives straight into the cylinder and on
     paper_scale = protocol.PAPER_SCALE.demonstrations[protocol.LOAD]
     assert sys.modules["my_forward_learner"].seen == [(paper_scale, [])] * 2
+    assert sys.modules["my_forward_learner"].infos == set()  # no pose or phase to learn from
     assert all(result.training["episodes"] == paper_scale for result in results)
 
 

@@ -22,7 +22,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from psl_gym.agents.loading import TEACHER, check_agent_env, make_env_and_policy, make_policy
@@ -227,6 +227,14 @@ def demonstrations(
     )
 
 
+def what_the_robot_recorded(demos: Demonstrations) -> Demonstrations:
+    """``demos`` without the simulator's per-stage infos (pose, phase, contact, the hands): a
+    learner under the benchmark learns from what a real robot's recording holds, the
+    observations, actions, rewards and episode ends, whatever learner it is."""
+    episodes = [replace(episode, infos=[{} for _ in episode.infos]) for episode in demos.episodes]
+    return replace(demos, episodes=episodes)
+
+
 def play(env: Any, policy: Any, seed: int) -> EpisodeOutcome:
     """One rollout, deterministic as SB3's ``evaluate_policy``; a stuck robot ends it."""
     detector = StuckDetector(STUCK_AFTER_S)
@@ -269,7 +277,7 @@ def job_policy(job: Job) -> tuple[Any, Demonstrations | None]:
     if trainer is None:  # e.g. a file of that name on this node only
         raise InputError(f"agent {job.agent!r} was planned as a learner but has no trainer")
     demos = demonstrations(job.demonstration_seeds)
-    policy = trainer(demos, **dict(job.options))
+    policy = trainer(what_the_robot_recorded(demos), **dict(job.options))
     if not hasattr(policy, "predict") or isinstance(policy, type):
         raise InputError(
             f"agent {job.agent!r} returned {type(policy).__name__} for set {job.set_index}, "
