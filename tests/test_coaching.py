@@ -352,6 +352,22 @@ def test_cli_coach_json_and_evaluate_report_help(load_agent_file, datasets_path,
     assert sum(evaluation["help_phases"].values()) == evaluation["help_requests"]
 
 
+def test_cli_coach_defaults_to_the_protocols_coaching_seeds_not_evaluates_layouts(
+    load_agent_file, tmp_path, capsys
+):
+    """Coached by default on the layouts ``evaluate`` then plays, an agent was tested where it
+    had been taught."""
+    from psl_gym.cli.common import default_seed
+    from psl_gym.experiments import protocol
+    from psl_gym.experiments.coaching_study import COACHING_SEEDS_FROM
+
+    argv = ["coach", LOAD, "--agent", str(load_agent_file), "--out", str(tmp_path / "o.json")]
+    assert main([*argv, "--json"]) == 0
+    (episode,) = json.loads(capsys.readouterr().out)["per_episode"]
+    seeds = protocol.demonstration_seeds(LOAD, 0, COACHING_SEEDS_FROM + 1)
+    assert episode["seed"] == seeds[COACHING_SEEDS_FROM] != default_seed(LOAD)
+
+
 def test_coaching_an_agent_without_demonstrations_says_its_takeovers_go_untested(
     load_agent_file, tmp_path, capsys
 ):

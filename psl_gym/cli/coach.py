@@ -2,12 +2,12 @@
 and PSL learns the teacher's stages on line.
 
 ``psl-gym coach KheperaLoad-v0 --agent load.agent.json.gz --out coached.agent.json.gz --episodes
-5 --dataset psl-gym/load/coached-v0`` plays 5 episodes (on the development layouts of
-``evaluate``, unless ``--seed``) with the scripted teacher (``--teacher teacher``), which takes
-over where the agent asks (its familiarity below ``--help-threshold``) or where it sees the
-robot against a wall or stuck, and hands back once the agent is familiar again. ``--teacher
-keyboard``: hold tab to take over and steer with the teleop keys, release tab to hand back,
-escape to stop (works on ``KheperaSerial-v0``).
+5 --dataset psl-gym/load/coached-v0`` plays 5 episodes (on the layouts the benchmark keeps for
+coaching, not those ``evaluate`` plays, unless ``--seed``) with the scripted teacher
+(``--teacher teacher``), which takes over where the agent asks (its familiarity below
+``--help-threshold``) or where it sees the robot against a wall or stuck, and hands back once
+the agent is familiar again. ``--teacher keyboard``: hold tab to take over and steer with the
+teleop keys, release tab to hand back, escape to stop (works on ``KheperaSerial-v0``).
 
 The agent file ``--out`` is saved after every episode; the episodes go to the Minari dataset
 ``--dataset`` (who drove each step: ``infos["driver"]``). Ctrl-C stops after the current step:
@@ -29,7 +29,7 @@ import sys
 from psl_gym.cli.common import (
     CommandError,
     add_env_kwargs_argument,
-    default_seed,
+    default_coaching_seed,
     episodes_argument,
     placement_prompt,
     seed_argument,
@@ -53,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed",
         type=seed_argument,
         default=None,
-        help="seed of the first episode (default: the task's development layouts of set 0)",
+        help="seed of the first episode (default: the protocol's coaching seeds, not evaluate's)",
     )
     parser.add_argument("--dataset", metavar="ID", help="record the episodes to this dataset")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             episodes=args.episodes,
             teacher=args.teacher,
-            seed=default_seed(args.env_id) if args.seed is None else args.seed,
+            seed=default_coaching_seed(args.env_id) if args.seed is None else args.seed,
             dataset_id=args.dataset,
             help_threshold=args.help_threshold,
             max_takeover_s=args.max_takeover,
