@@ -223,6 +223,7 @@ def test_the_cli_prints_one_json_object_and_writes_its_files(tmp_path, capsys):
         "contact_per_min",
     ):
         assert key in row
+    assert row["max_speeds"] == [20]  # the teacher's: the speed every rollout drove at
     assert summary["protocol"]["seed_ranges"]["test"][0] == protocol.SEED_RANGES["test"]
     assert {p.name for p in out.iterdir()} == {"results.json", "rollouts.csv", "benchmark.png"}
 
@@ -308,6 +309,7 @@ def test_a_trainer_of_your_own_learns_from_each_set_and_is_measured_as_any_agent
     paper_scale = protocol.PAPER_SCALE.demonstrations[protocol.LOAD]
     assert sys.modules["my_forward_learner"].seen == [(paper_scale, [])] * 2
     assert sys.modules["my_forward_learner"].infos == set()  # no pose or phase to learn from
+    assert row["max_speeds"] == [20]  # a policy without a max_speed drives at the env's default
     assert all(result.training["episodes"] == paper_scale for result in results)
 
 

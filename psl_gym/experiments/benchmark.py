@@ -196,6 +196,7 @@ class JobResult:
     job: Job
     episodes: list[EpisodeOutcome]
     training: dict[str, Any] = field(default_factory=dict)
+    max_speed: int | None = None  # the env's, as the policy set it (native units)
 
 
 def demonstrations(
@@ -300,9 +301,10 @@ def _run_job(job: Job) -> JobResult:
     env, policy = make_env_and_policy(job.env_id, policy, {})
     try:
         episodes = [play(env, policy, seed) for seed in job.layout_seeds]
+        max_speed = int(env.unwrapped.max_speed)
     finally:
         env.close()
-    return JobResult(job, episodes, training)
+    return JobResult(job, episodes, training, max_speed)
 
 
 def plan(
@@ -388,8 +390,9 @@ def _options_of(agent: str, options: dict[str, dict[str, Any]] | None) -> dict[s
 
 
 def summarize(results: Sequence[JobResult]) -> list[dict[str, Any]]:
-    """Pool the jobs' rollouts per task and agent: rates with Wilson 95 % intervals, and the
-    spread of the success rate over demonstration sets."""
+    """Pool the jobs' rollouts per task and agent: rates with Wilson 95 % intervals, the rates
+    per demonstration set and the spread of the clean success rate over them, and the speeds
+    the rollouts drove at (a policy with a ``max_speed`` sets the env's)."""
     groups: dict[tuple[str, str], list[JobResult]] = {}
     for result in results:
         groups.setdefault((result.job.env_id, result.job.agent), []).append(result)
@@ -423,6 +426,7 @@ def summarize(results: Sequence[JobResult]) -> list[dict[str, Any]]:
                 "success_by_set": by_set,
                 "clean_by_set": clean_by_set,
                 "set_spread": [min(clean_by_set), max(clean_by_set)],
+                "max_speeds": sorted({r.max_speed for r in group if r.max_speed is not None}),
             }
         )
     return rows
