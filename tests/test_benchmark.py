@@ -91,6 +91,21 @@ def test_bad_plans_are_clear_errors(kwargs, message, monkeypatch):
         bench.plan(env_ids, agents, **arguments)
 
 
+def test_bc_is_seeded_differently_for_every_set_and_run_unless_told():
+    """BC's weights and minibatches were drawn with seed 0 for every set and run seed."""
+    seeds = {
+        dict(job.options)["seed"]
+        for run in (0, 1)
+        for job in bench.plan(
+            [protocol.LOAD, protocol.UNLOAD], ["bc"], sets=3, rollouts=1, seed=run
+        )
+    }
+    assert len(seeds) == 2 * 2 * 3
+    (job,) = bench.plan([protocol.LOAD], ["bc"], sets=1, rollouts=1, options={"bc": {"seed": 7}})
+    assert dict(job.options)["seed"] == 7
+    assert all(not job.options for job in bench.plan([protocol.LOAD], ["psl"], sets=2, rollouts=1))
+
+
 def test_the_psl_trainer_takes_the_encoders_fields():
     """A development sweep measures an encoder exactly as the benchmark trains with it."""
     (job,) = bench.plan([protocol.LOAD], ["psl"], sets=1, rollouts=1)

@@ -107,6 +107,11 @@ TRAINED_AGENTS: dict[str, Callable[..., Any]] = {
 }
 
 
+# Trainers that draw random numbers (initial weights, minibatches): each job seeds them with its
+# set's first demonstration seed, so that sets and runs are independent draws of them too.
+SEEDED_TRAINERS = ("bc",)
+
+
 # Your own learner: MODULE:FUNCTION, e.g. "mylearner:train" or "my.package.learners:fit" (a
 # module name beginning with a letter: matplotlib's legend drops labels that begin with "_").
 TRAINER_SPEC = re.compile(r"[A-Za-z][\w.]*:[A-Za-z_]\w*")
@@ -354,6 +359,9 @@ def plan(
                         for task, count in protocol.training_demonstrations(env_id, scale)
                     )
                 layout_seeds = protocol.layout_seeds(env_id, set_index, rollouts, seed, layouts)
+                job_options = _options_of(agent, options) if trained else {}
+                if agent in SEEDED_TRAINERS:  # its own draws differ by set and run, as the demos
+                    job_options.setdefault("seed", demo_seeds[0][1][0])
                 jobs.append(
                     Job(
                         env_id,
@@ -361,7 +369,7 @@ def plan(
                         set_index,
                         tuple(layout_seeds),
                         demo_seeds,
-                        tuple(sorted(_options_of(agent, options).items())) if trained else (),
+                        tuple(sorted(job_options.items())),
                     )
                 )
     return jobs
