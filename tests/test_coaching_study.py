@@ -91,6 +91,30 @@ def test_teacher_seconds_are_the_demonstrations_and_the_takeovers(traced):
         assert demos_point["teacher_min"] >= robot_point["teacher_min"]
 
 
+def test_robot_gated_takeovers_are_only_those_asked_for_and_watched_is_what_was_driven(traced):
+    """The robot-gated coach also stepped in at will, so it watched every stage, while the
+    study counted only the stages it drove as its attention."""
+    summary, _, _, episodes, _ = traced
+    robot_episodes = [e for threshold, e in episodes if threshold is not None]
+    assert all(t.reason == coaching_study.AGENT for e in robot_episodes for t in e.takeovers)
+    last = rows(summary, ROBOT_GATED)[-1]
+    assert last["asked"] == last["takeovers"]
+    assert last["watched_s"] == pytest.approx(last["driven_s"])
+
+
+def test_a_coach_that_does_not_step_in_leaves_a_robot_against_a_wall_to_ask():
+    from psl_gym.envs.registration import make_env
+    from psl_gym.experiments.coaching import ScriptedCoach
+
+    env = make_env(LOAD)
+    env.reset(seed=0)
+    info = {"pose": (0.0, 0.0, 0.0), "collision": True}
+    watching, called = ScriptedCoach(env), ScriptedCoach(env, steps_in=False)
+    assert any(watching.wants_control(info) for _ in range(20))
+    assert not any(called.wants_control(info) for _ in range(20))
+    env.close()
+
+
 def test_teacher_gated_never_asks_and_every_rollout_has_help_off(traced):
     summary, _, help_at_play, episodes, _ = traced
     assert all(r["asked"] == 0 for r in rows(summary, TEACHER_GATED))

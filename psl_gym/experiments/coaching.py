@@ -77,7 +77,14 @@ class ScriptedCoach:
 
     name = "teacher"
 
-    def __init__(self, env: Any, *, deterministic: bool = False, foresight_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        env: Any,
+        *,
+        deterministic: bool = False,
+        foresight_s: float = 0.0,
+        steps_in: bool = True,
+    ) -> None:
         from psl_gym.agents.teachers import make_teacher
 
         try:
@@ -88,6 +95,9 @@ class ScriptedCoach:
         if not 0.0 <= foresight_s < float("inf"):  # also refuses NaN
             raise ValueError(f"foresight_s must be finite and >= 0, got {foresight_s!r}")
         self.foresight_s = float(foresight_s)  # 0: it steps in only once the robot scrapes
+        # False: it comes only when the agent asks (robot-gated), watching nothing till then; its
+        # plan still follows the robot (:meth:`watch`), as a person called sees where it is
+        self.steps_in = steps_in
         self.quit = False
         self.begin_episode()
 
@@ -101,7 +111,7 @@ class ScriptedCoach:
 
     def wants_control(self, info: dict) -> bool:
         """Whether, watching the agent drive, it steps in (the robot against a wall or stuck)."""
-        if "pose" not in info:
+        if "pose" not in info or not self.steps_in:
             return False
         self.scraping = self.scraping + 1 if info.get("collision") else 0
         if self.foresight_s and self.teacher.heading_for_wall(self.foresight_s, WALL_MARGIN_MM):

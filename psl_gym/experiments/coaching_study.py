@@ -8,11 +8,13 @@ from PSL on the set's first ``START_DEMONSTRATIONS`` teacher demonstrations:
   One point per coaching point, N the fewest demonstrations that take at least the robot-gated
   arm's teacher time there (equal teacher time, run by run), and one at the paper's minutes
   (``paper_point``);
-- ``robot-gated``: coached (:func:`coaching.coach_episode`) with help on: the agent asks where
-  its familiarity drops or it predicts no action, and the scripted coach also steps in where it
-  sees the robot against a wall or stuck; teacher time: the demonstrations and the takeovers;
+- ``robot-gated`` (ThriftyDAgger style): coached (:func:`coaching.coach_episode`) with help
+  on: the agent asks where its familiarity drops or it predicts no action, and only then does
+  the scripted coach come (``steps_in=False``); teacher time and attention: the demonstrations
+  and the takeovers;
 - ``teacher-gated`` (HG-DAgger style): help off; the teacher watches every stage and takes over
-  where it sees fit (the same coach); its attention: every stage of the coaching episodes.
+  where it sees the robot against a wall or stuck (the same coach); its attention: every stage
+  of the coaching episodes.
 
 Coaching episodes are on demonstration seeds of set ``r`` past any demonstration used
 (``COACHING_SEEDS_FROM``), never on development or test layouts. After K coaching episodes
@@ -232,7 +234,9 @@ def _run_study_job(job: StudyJob) -> StudyResult:
         for arm in (ROBOT_GATED, TEACHER_GATED):
             agent = fit_psl(start)
             agent.set_help(job.settings.help_threshold if arm == ROBOT_GATED else None)
-            coach = ScriptedCoach(env, foresight_s=job.settings.foresight_s)
+            coach = ScriptedCoach(
+                env, foresight_s=job.settings.foresight_s, steps_in=arm == TEACHER_GATED
+            )
             tally = Point(arm, 0, START_DEMONSTRATIONS, 0, start_s)
             for played, seed in enumerate(coaching_seeds, start=1):
                 episode = coach_episode(
@@ -244,7 +248,7 @@ def _run_study_job(job: StudyJob) -> StudyResult:
                     max_takeover_s=job.settings.max_takeover_s,
                 )
                 tally.driven_s += episode.teacher_stages * STAGE_DURATION_S
-                # the teacher-gated teacher watches every stage; the robot-gated one is called
+                # the teacher-gated teacher watches every stage; the robot-gated one only comes
                 watched = len(episode.recorder) if arm == TEACHER_GATED else episode.teacher_stages
                 tally.watched_s += watched * STAGE_DURATION_S
                 tally.takeovers += len(episode.takeovers)
