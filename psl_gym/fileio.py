@@ -345,7 +345,10 @@ def _depth_exceeds(data: bytes | bytearray, limit: int) -> bool:
 
 def short_repr(value: Any, limit: int = 60) -> str:
     """``repr(value)`` cut to ``limit`` characters, for messages about a file's content."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except RecursionError:  # nested deeper than repr goes: the message must still be made
+        return f"a {type(value).__name__} nested too deep to show"
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from psl_gym.learners import FirstOrderMarkov, SLearning
+from psl_gym.learners import PSL, FirstOrderMarkov, SLearning
 
 
 def test_slearning_parses_like_lz78_and_predicts_only_from_the_past():
@@ -65,6 +65,23 @@ def test_markov_tie_goes_to_the_most_recent_successor():
     assert markov.predict("A") == "C"
     markov.learn("AB")
     assert markov.predict("A") == "B"
+
+
+@pytest.mark.parametrize("make", [PSL, SLearning, FirstOrderMarkov])
+def test_no_match_is_never_a_right_prediction_even_of_a_none_event(make):
+    """S-Learning's "nothing matches" was None, so an unseen None event counted as predicted."""
+    assert make().learn(["A", None]).correct == [False]
+    assert make().learn([None, "A"]).correct == [False]
+
+
+@pytest.mark.parametrize("make", [PSL, SLearning, FirstOrderMarkov])
+def test_an_event_not_equal_to_itself_is_refused_before_anything_is_learned(make):
+    """NaN is found by identity but never equal, so PSL grew a hypothesis at every one."""
+    learner = make()
+    nan = float("nan")
+    with pytest.raises(ValueError, match="event nan at position 3 is not equal to itself"):
+        learner.learn([0, 1, 0, nan] * 5)
+    assert len(learner) == 0
 
 
 @pytest.mark.parametrize("make", [SLearning, FirstOrderMarkov])

@@ -65,9 +65,32 @@ def test_payload_is_plain_json_for_embedding():
         learner_from_dict({"learner": "Nope"})
 
 
+def nested(depth: int) -> tuple:
+    event: object = 1
+    for _ in range(depth):
+        event = (event,)
+    return event
+
+
+UNSTORABLE = [
+    frozenset({1}),
+    float("inf"),
+    (1, ("deep", b"bytes")),
+    b"raw",
+    10**63,
+    -(10**63),  # more digits than a file's reader takes
+    nested(57),
+    nested(5000),
+]  # deeper than it takes; deeper than repr goes
+UNSTORABLE_IDS = ["frozenset", "inf", "bytes-inside", "bytes", "big-int", "big-negative-int",
+                  "nested-57", "nested-5000"]  # fmt: skip
+
+
 @pytest.mark.parametrize("make", LEARNERS)
-@pytest.mark.parametrize("bad", [frozenset({1}), float("nan"), (1, ("deep", b"bytes")), b"raw"])
+@pytest.mark.parametrize("bad", UNSTORABLE, ids=UNSTORABLE_IDS)
 def test_an_event_that_cannot_be_stored_fails_at_save_and_writes_nothing(tmp_path, make, bad):
+    """Big integers and deep tuples were saved, then refused by the reader (and 5000 deep
+    escaped as a RecursionError)."""
     learner = make()
     learner.learn(["A", "B", "A"])
     path = tmp_path / "old.json"
@@ -80,6 +103,15 @@ def test_an_event_that_cannot_be_stored_fails_at_save_and_writes_nothing(tmp_pat
         learner.save(tmp_path / "new.json")
     assert path.read_bytes() == before and not (tmp_path / "new.json").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.json"]
+
+
+@pytest.mark.parametrize("make", LEARNERS)
+def test_the_largest_storable_events_round_trip(tmp_path, make):
+    stream = [10**63 - 1, -(10**63 - 1), nested(56)] * 3
+    learner = make()
+    learner.learn(stream)
+    learner.save(tmp_path / "edge.json")
+    assert predictions(load_learner(tmp_path / "edge.json"), stream) == predictions(learner, stream)
 
 
 def test_missing_file(tmp_path):

@@ -118,6 +118,8 @@ def test_unhashable_event_names_event_and_position_and_learns_nothing():
     assert len(psl) == 0
     with pytest.raises(TypeError, match="position 1"):
         psl.predict(["A", {}])
+    with pytest.raises(TypeError, match="position 1"):  # match gave a bare TypeError
+        psl.match(["A", {}])
 
 
 def test_empty_and_single_event_sequences_give_empty_traces():

@@ -5,8 +5,9 @@ A learner file is written by :func:`psl_gym.fileio.write_json_atomic` (atomic, n
 ``"PSL"``, ``"SLearning"`` or ``"FirstOrderMarkov"`` and the rest is that learner's
 ``to_dict()`` (documented in its class). Events are stored once, in a table ``"events"``, and
 referred to by their index in it. An event is stored as JSON: ``null``, ``true``/``false``,
-an integer, a finite float, a string, or a list standing for a tuple (nested freely); a list
-can only mean a tuple because a list is not hashable and so is never an event.
+an integer (of at most 63 digits), a finite float, a string, or a list standing for a tuple
+(nested at most ``MAX_EVENT_DEPTH`` deep, so that the file can be read back); a list can only
+mean a tuple because a list is not hashable and so is never an event.
 
 >>> encode_event((10, -10)), decode_event([0, 1, [2, "a"]])
 ([10, -10], (0, 1, (2, 'a')))
@@ -24,17 +25,33 @@ from collections.abc import Hashable
 from typing import Any
 
 from psl_gym.errors import FileFormatError
-from psl_gym.fileio import read_json, short_repr, write_json_atomic
+from psl_gym.fileio import (
+    MAX_JSON_DEPTH,
+    MAX_NUMBER_CHARS,
+    read_json,
+    short_repr,
+    write_json_atomic,
+)
 
 FILE_FORMAT = "psl-gym-learner"
 FILE_VERSION = 1
 JSON = Any
 MAX_INT = 2**62  # for counts, stamps, clocks: PSL keeps them in 64-bit arrays, with room to grow
+# Events a file can hold and still be read (fileio's limits): integers of a sign and at most 63
+# digits; tuples nested so deep that an agent file (library inside agent) stays within the depth.
+MAX_EVENT_INT = 10 ** (MAX_NUMBER_CHARS - 1)
+MAX_EVENT_DEPTH = MAX_JSON_DEPTH - 8
 
 
-def encode_event(event: Hashable, _whole: Hashable = None) -> JSON:
-    """The JSON value of an event; ``ValueError`` naming it when it cannot be stored."""
+def encode_event(event: Hashable, _whole: Hashable = None, _depth: int = 0) -> JSON:
+    """The JSON value of an event; ``ValueError`` naming it when it cannot be stored, or could
+    be but not read back (:func:`psl_gym.fileio.parse_json`'s limits)."""
     whole = event if _whole is None else _whole
+    if isinstance(event, int) and not -MAX_EVENT_INT < event < MAX_EVENT_INT:
+        raise ValueError(
+            f"event {short_repr(whole)} cannot be stored in a file: an integer of more than "
+            f"{MAX_NUMBER_CHARS - 1} digits"
+        )
     if event is None or isinstance(event, (bool, int, str)):
         return event
     if isinstance(event, float):
@@ -42,7 +59,12 @@ def encode_event(event: Hashable, _whole: Hashable = None) -> JSON:
             raise ValueError(f"event {whole!r} cannot be stored in a file: {event} is not finite")
         return event
     if isinstance(event, tuple):
-        return [encode_event(item, whole) for item in event]
+        if _depth >= MAX_EVENT_DEPTH:
+            raise ValueError(
+                f"event {short_repr(whole)} cannot be stored in a file: tuples nested more "
+                f"than {MAX_EVENT_DEPTH} deep"
+            )
+        return [encode_event(item, whole, _depth + 1) for item in event]
     raise ValueError(
         f"event {whole!r} cannot be stored in a file: {type(event).__name__} is not one of "
         "None, bool, int, float, str, tuple (nested)"

@@ -409,21 +409,18 @@ class PSL(SequenceLearner):
 
     def predict(self, history: Sequence[Hashable]) -> Hashable | None:
         """The next event after ``history`` (oldest first), or None when nothing matches."""
-        if len(history) == 0:
-            return None
-        try:
-            best, _ = self._deepest(history, len(history))
-        except TypeError:
-            checked_events(history)  # names the unhashable event
-            raise
-        return None if best is None else self._heads[self._select(best.hyps)]
+        return self.match(history)[0]
 
     def match(self, history: Sequence[Hashable]) -> tuple[Hashable | None, int]:
         """:meth:`predict`'s event and the length of the body it came from (``(None, 0)`` when
         nothing matches): how much of the history the prediction rests on."""
         if len(history) == 0:
             return None, 0
-        best, depth = self._deepest(history, len(history))
+        try:
+            best, depth = self._deepest(history, len(history))
+        except TypeError:
+            checked_events(history)  # names the unhashable event
+            raise
         return (None, 0) if best is None else (self._heads[self._select(best.hyps)], depth)
 
     # -- inspection ------------------------------------------------------------------------

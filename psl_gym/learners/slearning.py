@@ -31,6 +31,9 @@ from psl_gym.learners.trace import LearnTrace, checked_events
 DEFAULT_MAX_LENGTH = 20
 
 
+_NOTHING = object()  # "nothing matches": never equal to an event, None included
+
+
 class _Pattern:
     """A trie node = the pattern spelt by the path to it."""
 
@@ -139,7 +142,7 @@ class SLearning(SequenceLearner):
         position = 0
         for t in range(len(events)):
             if t:
-                correct.append(self._predict(events, t) == events[t])
+                correct.append(self._predict(events, t) == events[t])  # _NOTHING never is
             while position <= t:
                 step = self._parse(events, position, t + 1)
                 if step is None:
@@ -155,7 +158,9 @@ class SLearning(SequenceLearner):
 
     # -- prediction ------------------------------------------------------------------------
 
-    def _predict(self, history: Sequence[Hashable], end: int) -> Hashable | None:
+    def _predict(self, history: Sequence[Hashable], end: int) -> Hashable:
+        """The prediction after ``history[:end]``, or ``_NOTHING`` (a ``None`` event can be
+        predicted, and must not count as right where nothing matched)."""
         root_children = self._root.children
         for length in range(min(end, self.max_length - 1), 0, -1):
             node = root_children.get(history[end - length])
@@ -165,12 +170,13 @@ class SLearning(SequenceLearner):
                 i += 1
             if node is not None and node.children:
                 return node.best_next
-        return None
+        return _NOTHING
 
     def predict(self, history: Sequence[Hashable]) -> Hashable | None:
         """The next element of the pattern whose beginning best matches the history's end."""
         try:
-            return self._predict(history, len(history))
+            predicted = self._predict(history, len(history))
+            return None if predicted is _NOTHING else predicted
         except TypeError:
             checked_events(history)
             raise

@@ -64,6 +64,10 @@ def checked_events(sequence: Sequence[Hashable]) -> list[Hashable]:
     Traceback (most recent call last):
     ...
     TypeError: event [2] at position 1 is not hashable (events must be hashable, e.g. tuples)
+    >>> checked_events([1.0, float("nan")])
+    Traceback (most recent call last):
+    ...
+    ValueError: event nan at position 1 is not equal to itself
     """
     events = list(sequence)
     for position, event in enumerate(events):
@@ -74,4 +78,6 @@ def checked_events(sequence: Sequence[Hashable]) -> list[Hashable]:
                 f"event {event!r} at position {position} is not hashable "
                 "(events must be hashable, e.g. tuples)"
             ) from None
+        if event != event:  # NaN: found by identity, never equal, so never learned as seen
+            raise ValueError(f"event {event!r} at position {position} is not equal to itself")
     return events
