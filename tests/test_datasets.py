@@ -44,6 +44,12 @@ def replace(group, name, data):
     group[name] = data
 
 
+def set_value(group, name, index, value):
+    data = group[name][()]
+    data[index] = value
+    replace(group, name, data)
+
+
 @pytest.mark.parametrize(
     ("damage", "problem"),
     [
@@ -59,6 +65,14 @@ def replace(group, name, data):
         (lambda g: replace(g, "actions", np.array([b"x"] * len(g["actions"]))),
          "its actions are no array of numbers"),
         (lambda g: replace(g, "rewards", g["rewards"][:3]), "but rewards of shape \\(3,\\)"),
+        # values a learner failed on mid-training, with a traceback (a review)
+        (lambda g: set_value(g, "actions", (3, 0), np.nan),
+         "its actions hold a value that is not finite .* in row 3"),
+        (lambda g: set_value(g, "observations", (2, 2), np.inf), "not finite .* in row 2"),
+        (lambda g: set_value(g, "observations", (4, 2), -50.0),
+         "its observations hold a value outside the dataset's space \\(0 to 1023\\) in row 4"),
+        (lambda g: set_value(g, "actions", (1, 1), 1.5),
+         "outside the dataset's space \\(-1 to 1\\)"),
     ],
 )  # fmt: skip
 def test_a_damaged_episode_is_a_clear_error_naming_the_dataset_and_episode(

@@ -561,7 +561,8 @@ def read_episodes(dataset_id: str, dataset: Any) -> list[Any]:
 
 
 def _episode_problem(episode: Any, dataset: Any) -> str | None:
-    """What is wrong with the arrays of one episode (their shapes: no pass over the data)."""
+    """What is wrong with the arrays of one episode: their shapes, and values that are not
+    finite or outside the dataset's space (a learner would fail on them mid-training)."""
     for kind, rows, space in (
         ("observations", episode.observations, dataset.observation_space),
         ("actions", episode.actions, dataset.action_space),
@@ -571,6 +572,16 @@ def _episode_problem(episode: Any, dataset: Any) -> str | None:
             return f"its {kind} are no array of numbers"
         if shape is not None and (rows.ndim != len(shape) + 1 or rows.shape[1:] != shape):
             return f"its {kind} have shape {rows.shape}, not (steps, {', '.join(map(str, shape))})"
+        if not np.isfinite(rows).all():
+            row = int(np.argwhere(~np.isfinite(rows))[0][0])
+            return f"its {kind} hold a value that is not finite (NaN or infinite) in row {row}"
+        low, high = getattr(space, "low", None), getattr(space, "high", None)
+        if low is not None and high is not None and ((rows < low) | (rows > high)).any():
+            row = int(np.argwhere((rows < low) | (rows > high))[0][0])
+            return (
+                f"its {kind} hold a value outside the dataset's space "
+                f"({np.min(low):g} to {np.max(high):g}) in row {row}"
+            )
     steps = len(episode.actions)
     if len(episode.observations) != steps + 1:
         return (
