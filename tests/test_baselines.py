@@ -227,7 +227,7 @@ def test_ppo_sees_what_the_agent_builds(datasets_path, tmp_path):
     env = StageFeatureWrapper(make_env(FAKE_ID), features)
     raw = make_env(FAKE_ID)
     seen, observations = [env.reset(seed=5)[0]], [raw.reset(seed=5)[0]]
-    for action in [np.array([0.73, 0.2], np.float32), np.array([1.4, -2.0], np.float32)] * 3:
+    for action in [np.array([0.73, 0.2], np.float32), np.array([1.0, -0.6], np.float32)] * 3:
         seen.append(env.step(action)[0])
         observations.append(raw.step(action)[0])
     assert env.observation_space.contains(seen[-1])

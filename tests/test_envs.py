@@ -142,11 +142,16 @@ def test_bad_actions_raise_value_error_naming_the_action(action):
         env.unwrapped.step(action)
 
 
-def test_out_of_range_actions_are_clipped():
-    env = gym.make(SIM_IDS[0], max_speed=30)
+@pytest.mark.parametrize("action", [[5.0, -3.0], [1.0001, 0.0], [0.0, -1.5], [10**30, 0]])
+def test_out_of_range_actions_are_refused_and_change_nothing(action):
+    """They were clipped: a policy sending [5, -3] drove at full speed with its bug hidden."""
+    env = gym.make(SIM_IDS[0], max_speed=30).unwrapped
     env.reset(seed=0)
-    info = env.unwrapped.step(np.array([5.0, -3.0]))[4]
-    assert info["command"] == (30, -30)
+    before = (env.world.robot_pose, env.world.time_s, env.np_random.bit_generator.state)
+    with pytest.raises(ValueError, match=r"within \[-1, 1\]"):
+        env.step(action)
+    assert (env.world.robot_pose, env.world.time_s, env.np_random.bit_generator.state) == before
+    assert env.step([1.0 + 2.0**-24, -1.0])[4]["command"] == (30, -30)  # float32's 1.0
 
 
 def test_unknown_reset_options_are_refused():

@@ -65,7 +65,7 @@ def test_reset_step_close(robot, env):
     assert observation.dtype == np.float32 and tuple(observation) == PROXIMITY
     assert env.observation_space.contains(observation)
     assert robot.last_speed_command == (0, 0)
-    for action, command in [([1.0, -0.5], (20, -10)), ([2.0, 0.25], (20, 5))]:
+    for action, command in [([1.0, -0.5], (20, -10)), ([-1.0, 0.25], (-20, 5))]:
         observation, reward, terminated, truncated, info = env.step(np.array(action))
         assert (reward, terminated, truncated) == (0.0, False, False)
         assert info["command"] == command == robot.last_speed_command
@@ -191,11 +191,12 @@ def test_one_slow_step_does_not_cut_the_next_actions_short(robot, env):
     assert len(held_s) == 16 and all(shortest_s <= held <= stage_s for held in held_s), held_s
 
 
-def test_a_bad_action_raises_and_stops_the_motors(robot, env):
+@pytest.mark.parametrize(("action", "says"), [([math.nan, 0.0], "nan"), ([2.0, 0.25], "within")])
+def test_a_bad_action_raises_and_stops_the_motors(robot, env, action, says):
     env.reset(seed=0)
     env.step(np.array([1.0, 1.0]))
-    with pytest.raises(ValueError, match="nan"):
-        env.step(np.array([math.nan, 0.0]))
+    with pytest.raises(ValueError, match=says):
+        env.step(np.array(action))
     assert robot.last_speed_command == (0, 0)
     with pytest.raises(ValueError, match="options"):
         env.reset(options={"start": 1})

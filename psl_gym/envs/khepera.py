@@ -48,9 +48,11 @@ def check_max_speed(max_speed: int) -> int:
 def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
     """The integer wheel speeds (native units) the robot executes for ``action``.
 
-    ``action`` is two real numbers (ints or floats: a list, tuple or numpy array); out-of-range
-    values are clipped to [-1, 1]. Strings, complex numbers, bools, other objects, NaN, inf or a
-    wrong shape raise ``ValueError``.
+    ``action`` is two real numbers (ints or floats: a list, tuple or numpy array) in [-1, 1],
+    the action space (a value that float32 rounds into it counts as in it, as for
+    ``Box.contains``). Values outside it, strings, complex numbers, bools, other objects, NaN,
+    inf or a wrong shape raise ``ValueError``: a policy sending them has a bug the robot should
+    not hide by driving at full speed.
     """
     if isinstance(action, list | tuple) and any(isinstance(v, bool | np.bool_) for v in action):
         # numpy would make (0.5, False) two floats, but keep a bool beside a huge int
@@ -62,7 +64,7 @@ def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
     except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"action must be two numbers, got {_shown(action)}") from exc
     if values.dtype.kind == "O":
-        values = _clipped_reals(values, action)
+        values = _real_floats(values, action)
     if values.dtype.kind not in "iuf":
         kind = _DTYPE_KINDS.get(values.dtype.kind, values.dtype.name)
         raise ValueError(
@@ -76,27 +78,36 @@ def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
     if not (math.isfinite(left) and math.isfinite(right)):
         if not np.isfinite(values).all():
             raise ValueError(f"action must be finite, got {_shown(action)}")
-        left, right = np.clip(values, -1, 1).astype(np.float64)  # finite beyond float64's range
+        raise _out_of_range(action)  # finite beyond float64's range (a long double)
+    if not (-ACTION_LIMIT <= left <= ACTION_LIMIT and -ACTION_LIMIT <= right <= ACTION_LIMIT):
+        raise _out_of_range(action)
     return _round_half_away(left, max_speed), _round_half_away(right, max_speed)
 
 
-def _clipped_reals(values: np.ndarray, action: object) -> np.ndarray:
+# The largest value float32 rounds to 1.0 (half way to the next float32, ties to even): a float64
+# computation of 1 may land a hair above it.
+ACTION_LIMIT = 1.0 + 2.0**-24
+
+
+def _out_of_range(action: object) -> ValueError:
+    return ValueError(
+        f"action must be within [-1, 1] (fractions of max_speed, the action space), got "
+        f"{_shown(action)}"
+    )
+
+
+def _real_floats(values: np.ndarray, action: object) -> np.ndarray:
     """An object array of real numbers numpy would not convert (ints beyond 64 bits,
-    fractions) as floats clipped to [-1, 1] (NaN and inf kept, to be refused); anything else is
-    refused."""
-    elements = values.ravel().tolist()
+    fractions) as floats, where they are in range (a huge int cannot become a float); anything
+    else is refused."""
+    elements = [v.item() if isinstance(v, np.generic) else v for v in values.ravel().tolist()]
     if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in elements):
         raise ValueError(f"action must be two real numbers (ints or floats), got {_shown(action)}")
-    return np.asarray([_clipped(v) for v in elements], dtype=np.float64).reshape(values.shape)
-
-
-def _clipped(value: numbers.Real) -> float:
-    """A real number clipped to [-1, 1] before it becomes a float (which a huge int cannot)."""
-    if isinstance(value, np.generic):  # numpy's abs of its most negative int overflows
-        value = value.item()
-    if value != value or abs(value) == math.inf:  # NaN or inf, of any real type
-        return float(value)
-    return float(min(1, max(-1, value)))
+    if any(v != v or abs(v) == math.inf for v in elements):  # NaN or inf, of any real type
+        raise ValueError(f"action must be finite, got {_shown(action)}")
+    if any(abs(v) > ACTION_LIMIT for v in elements):  # exact for huge ints and fractions
+        raise _out_of_range(action)
+    return np.asarray([float(v) for v in elements], dtype=np.float64).reshape(values.shape)
 
 
 def _shown(action: object) -> str:
@@ -105,7 +116,8 @@ def _shown(action: object) -> str:
 
 
 def _round_half_away(fraction: float, max_speed: int) -> int:
-    """``fraction`` clipped to [-1, 1], in native units, rounded half away from zero."""
+    """``fraction`` (within float32 rounding of [-1, 1], taken as in it) in native units,
+    rounded half away from zero."""
     speed = min(1.0, max(-1.0, fraction)) * max_speed
     return int(math.copysign(math.floor(abs(speed) + 0.5), speed))
 

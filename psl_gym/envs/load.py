@@ -33,8 +33,8 @@ class KheperaLoadEnv(KheperaEnv):
     | 1   | right wheel speed / max    | -1  | 1   |
 
     The env rounds ``action * max_speed`` to the integer native units (8 mm/s each) the robot
-    executes; out-of-range values are clipped to [-1, 1]. Anything but two real numbers (ints or
-    floats; strings, complex numbers, bools), NaN, inf or a wrong shape raise ``ValueError``.
+    executes. Values outside [-1, 1], anything but two real numbers (ints or floats; strings,
+    complex numbers, bools), NaN, inf or a wrong shape raise ``ValueError`` and change nothing.
     Wheels accelerate at most 100 units/s per second.
 
     ## Observation Space

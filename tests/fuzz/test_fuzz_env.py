@@ -115,8 +115,8 @@ def is_finite(value):
 
 def expected_command(action, max_speed):
     """The manual's command for ``action``, or None for a ``ValueError``: two real numbers (ints
-    or floats; bools are not numbers), finite, clipped to [-1, 1], times
-    ``max_speed``, rounded half away from zero."""
+    or floats; bools are not numbers), finite, in [-1, 1] once float32 rounds them (as
+    ``Box.contains``), times ``max_speed``, rounded half away from zero."""
     if isinstance(action, np.ndarray) and action.dtype != object:
         if action.dtype.kind not in "iuf" or action.shape != (2,):
             return None
@@ -128,6 +128,8 @@ def expected_command(action, max_speed):
     else:
         return None
     if not all(is_finite(v) for v in values):
+        return None
+    if not all(abs(v) < 2 and abs(np.float32(float(v))) <= 1 for v in values):
         return None
     fractions = [float(min(1, max(-1, v))) for v in values]
     return tuple(int(math.copysign(math.floor(abs(f * max_speed) + 0.5), f)) for f in fractions)

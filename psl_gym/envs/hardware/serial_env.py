@@ -195,7 +195,7 @@ class KheperaSerialEnv(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (2,), float32)``: left and right wheel speed as a fraction of ``max_speed``,
-    clipped to [-1, 1] and rounded to integer native units (8 mm/s each). NaN, inf or a wrong
+    rounded to integer native units (8 mm/s each). Values outside [-1, 1], NaN, inf or a wrong
     shape raise ``ValueError`` (and the motors are stopped).
 
     | index | action            | unit              |
