@@ -363,6 +363,27 @@ def test_total_lengths_count_from_the_episode_start():
     assert memory.active == 1 and memory.travelled == 13 * travel(GO)
 
 
+def test_a_switch_counts_its_stage_to_the_new_context_as_the_upper_layers_segments_do():
+    """fit_upper gives the switching stage's action to the new segment; acting gave it to the
+    old one, so every length the upper layer was asked about was a stage long (a review)."""
+    creep = [NEAR] + [(5, 5), NEAR] * 30  # a behaviour that makes way, slowly, before something
+    composite = drive(12) + creep[1:]
+    agent = ContextAgent.fit({"drive": [drive(10)], "creep": [creep[:21]]}, [composite])
+    assert agent.training["upper"]["segments"] == [["drive", "creep"]]
+    memory, events = ContextMemory(), composite
+    for k in range((len(events) + 1) // 2):
+        before = memory
+        memory = agent.step(memory, events[2 * k])
+        if k and memory.active != before.active:
+            break
+        seen = (*memory.events, events[2 * k], *events[2 * k + 1 : 2 * k + 2])
+        memory = replace(memory, events=seen[-agent._cap :])
+    actions = events[1 : 2 * k : 2]  # u_1 .. u_k: u_k came before the switching stage's view
+    assert actions[-1] == (5, 5) and memory.active == 1
+    assert memory.upper[-2] == duration_bin(sum(map(travel, actions[:-1])))
+    assert memory.since == travel(actions[-1]) == 5
+
+
 def test_a_demonstration_is_segmented_by_its_actions_too():
     # in a recorded demonstration the actions are the teacher's: evidence of the behaviour, as
     # the observations are (online the agent's own actions are not). Here both behaviours see

@@ -443,10 +443,12 @@ class ContextAgent:
         )
         if not switch:
             return updated
-        switched = self._begin(updated, best, gone)
+        # The stage whose events switched it belongs to the new context, its action included, as
+        # in fit_upper's segments: the old one's length ends before it.
+        switched = self._begin(updated, best, gone - moved)
         # the new context acts from the events as seen
         inner = replace(memory.inner, history=memory.events[-self.agents[best]._history_cap :])
-        return replace(switched, inner=inner)
+        return replace(switched, inner=inner, since=moved)
 
     def recognize(self, sequence: Sequence[Event]) -> list[int]:
         """The context recognized at every stage of an event sequence ``(y0, u1, y1, ...)`` as
