@@ -391,6 +391,30 @@ def test_a_learned_takeover_the_loader_would_refuse_is_not_saved(tmp_path):
     assert not (tmp_path / "a.json").exists()
 
 
+@pytest.mark.parametrize("where", ["library", "observations after", "demonstrations"])
+def test_an_action_faster_than_the_agents_max_speed_is_refused_at_save_and_at_load(tmp_path, where):
+    """It was loaded, sent clipped, and kept in the history at speeds never driven (a review)."""
+    agent = trained_agent()
+    fast = (agent.max_speed + 1, 0)
+    if where == "library":
+        agent.learn_stages([Y_FAR], [fast, Y_NEAR])
+    elif where == "observations after":
+        agent.observations_after[fast] = {Y_NEAR}
+    else:
+        agent.demonstrations.append([EPISODE_START, Y_FAR, fast, Y_NEAR])
+    message = rf"action event \[{fast[0]}, 0\] is faster than the agent's max_speed"
+    with pytest.raises(ValueError, match=message):
+        agent.save(tmp_path / "a.json")
+    assert not (tmp_path / "a.json").exists()
+    slow = trained_agent()
+    slow.save(tmp_path / "a.json")
+    document = json.loads((tmp_path / "a.json").read_text())
+    document["max_speed"] = 5  # its library drives at more
+    (tmp_path / "a.json").write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="is faster than the agent's max_speed 5"):
+        PSLAgent.load(tmp_path / "a.json")
+
+
 def test_a_version_1_file_of_before_the_fallback_existed_loads_and_repeats(tmp_path):
     # the first agent files (before "fallback" and "help", "observations_after",
     # "demonstrations" and the encoder's hysteresis): the agent then repeated its last action

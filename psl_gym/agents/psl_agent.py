@@ -424,6 +424,7 @@ class PSLAgent:
         entry = agent_to_json(self)
         demonstrations = demonstrations_to_json(self.demonstrations)
         _check_agent_events(demonstrations["events"], "demonstration")
+        _check_speeds(demonstrations["events"], self.max_speed)
         write_json_atomic(
             path,
             {
@@ -491,6 +492,8 @@ def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
         ],
     }
     _observations_after(entry["observations_after"])
+    _check_speeds(entry["library"]["events"], agent.max_speed)
+    _check_speeds(agent.observations_after, agent.max_speed)
     return entry
 
 
@@ -523,7 +526,21 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
     )
     agent.observations_after = _observations_after(entry.get("observations_after", []))
     agent.demonstrations = _demonstrations_from_json(entry.get("demonstrations"))
+    _check_speeds(entry["library"]["events"], agent.max_speed)
+    _check_speeds(agent.observations_after, agent.max_speed)
+    _check_speeds((e for sequence in agent.demonstrations for e in sequence), agent.max_speed)
     return agent
+
+
+def _check_speeds(events: Iterable[Any], max_speed: int) -> None:
+    """``ValueError`` for an action event (checked events: lists or tuples) faster than the
+    agent's ``max_speed``: it would be sent clipped while the agent's history kept speeds the
+    robot never drove at."""
+    for event in events:
+        if len(event) == 2 and max(abs(event[0]), abs(event[1])) > max_speed:
+            raise ValueError(
+                f"action event {list(event)} is faster than the agent's max_speed {max_speed}"
+            )
 
 
 def demonstrations_to_json(sequences: Sequence[Sequence[Event]]) -> dict[str, Any]:
