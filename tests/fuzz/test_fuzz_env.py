@@ -129,7 +129,8 @@ def expected_command(action, max_speed):
         return None
     if not all(is_finite(v) for v in values):
         return None
-    if not all(abs(v) < 2 and abs(np.float32(float(v))) <= 1 for v in values):
+    plain = [v.item() if isinstance(v, np.generic) else v for v in values]  # abs(int64 min)
+    if not all(abs(v) < 2 and abs(np.float32(float(v))) <= 1 for v in plain):
         return None
     fractions = [float(min(1, max(-1, v))) for v in values]
     return tuple(int(math.copysign(math.floor(abs(f * max_speed) + 0.5), f)) for f in fractions)
