@@ -30,10 +30,18 @@ FACING_RAD = math.radians(10.0)  # Task 3: ... and until this near facing the cy
 class SightCoach(coaching.ScriptedCoach):
     """The step by sight, the steering by the robot's IR levels (a coach, for the study)."""
 
-    def __init__(self, env, *, deterministic: bool = False, foresight_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        env,
+        *,
+        deterministic: bool = False,
+        foresight_s: float = 0.0,
+        steps_in: bool = True,
+    ) -> None:
         self.env = env
         self.controller = controllers.CONTROLLERS[env.unwrapped.spec.id]()
         self.deterministic, self.foresight_s, self.quit = True, 0.0, False
+        self.steps_in = steps_in  # as the study asks: robot-gated, it comes only when asked
         self.begin_episode()
 
     def begin_episode(self) -> None:

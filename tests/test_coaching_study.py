@@ -91,7 +91,9 @@ def test_teacher_seconds_are_the_demonstrations_and_the_takeovers(traced):
         assert demos_point["teacher_min"] >= robot_point["teacher_min"]
 
 
-def test_robot_gated_takeovers_are_only_those_asked_for_and_watched_is_what_was_driven(traced):
+def test_robot_gated_takeovers_are_only_those_asked_for_and_watched_is_what_was_driven(
+    traced, monkeypatch
+):
     """The robot-gated coach also stepped in at will, so it watched every stage, while the
     study counted only the stages it drove as its attention."""
     summary, _, _, episodes, _ = traced
@@ -100,6 +102,14 @@ def test_robot_gated_takeovers_are_only_those_asked_for_and_watched_is_what_was_
     last = rows(summary, ROBOT_GATED)[-1]
     assert last["asked"] == last["takeovers"]
     assert last["watched_s"] == pytest.approx(last["driven_s"])
+    made = []  # the coach each arm gets: the tiny study above need not have met a wall
+    real = coaching_study.ScriptedCoach
+    monkeypatch.setattr(
+        coaching_study, "ScriptedCoach", lambda env, **kw: made.append(kw) or real(env, **kw)
+    )
+    job = coaching_study.plan([LOAD], runs=1, episodes=(1,), rollouts=1)[0]
+    coaching_study.run_study_job(job)
+    assert [kw["steps_in"] for kw in made] == [False, True]  # robot-gated, teacher-gated
 
 
 def test_a_coach_that_does_not_step_in_leaves_a_robot_against_a_wall_to_ask():

@@ -406,13 +406,24 @@ def test_an_action_faster_than_the_agents_max_speed_is_refused_at_save_and_at_lo
     with pytest.raises(ValueError, match=message):
         agent.save(tmp_path / "a.json")
     assert not (tmp_path / "a.json").exists()
-    slow = trained_agent()
-    slow.save(tmp_path / "a.json")
-    document = json.loads((tmp_path / "a.json").read_text())
-    document["max_speed"] = 5  # its library drives at more
-    (tmp_path / "a.json").write_text(json.dumps(document))
-    with pytest.raises(FileFormatError, match="is faster than the agent's max_speed 5"):
-        PSLAgent.load(tmp_path / "a.json")
+    # a file of an agent slower than 20 whose one place holds a speed of 20
+    slow = PSLAgent(max_speed=10)
+    slow.fit([[Y_FAR, (10, 10), Y_NEAR, (0, 0), Y_WALL]])
+    slow.save(tmp_path / "slow.json")
+    document = json.loads((tmp_path / "slow.json").read_text())
+    if where == "library":
+        document["library"]["events"].append([20, 0])
+    elif where == "observations after":
+        document["observations_after"].append([[20, 0], [list(Y_NEAR)]])
+    else:
+        demonstrations = document["demonstrations"]
+        demonstrations["events"].append([20, 0])
+        last_view = demonstrations["sequences"][0][-1]
+        demonstrations["sequences"][0] += [len(demonstrations["events"]) - 1, last_view]
+    (tmp_path / "fast.json").write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match=r"\[20, 0\] is faster than the agent's max_speed 10"):
+        PSLAgent.load(tmp_path / "fast.json")
+    PSLAgent.load(tmp_path / "slow.json")
 
 
 def test_a_version_1_file_of_before_the_fallback_existed_loads_and_repeats(tmp_path):

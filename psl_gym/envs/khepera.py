@@ -49,8 +49,8 @@ def native_speeds(action: object, max_speed: int) -> tuple[int, int]:
     """The integer wheel speeds (native units) the robot executes for ``action``.
 
     ``action`` is two real numbers (ints or floats: a list, tuple or numpy array) in [-1, 1],
-    the action space (a value that float32 rounds into it counts as in it, as for
-    ``Box.contains``). Values outside it, strings, complex numbers, bools, other objects, NaN,
+    the action space (a value that float32 rounds into it counts as in it: the space is
+    float32). Values outside it, strings, complex numbers, bools, other objects, NaN,
     inf or a wrong shape raise ``ValueError``: a policy sending them has a bug the robot should
     not hide by driving at full speed.
     """

@@ -61,7 +61,7 @@ class Settings:
     help_threshold: float = DEFAULT_HELP_THRESHOLD  # robot-gated: it asks below this
     hand_back_margin: float = HAND_BACK_MARGIN  # the teacher hands back this far above it
     max_takeover_s: float = DEFAULT_MAX_TAKEOVER_S
-    foresight_s: float = 0.0  # > 0: the coach also steps in where it sees a crash coming
+    foresight_s: float = 0.0  # > 0: the teacher-gated coach also steps in before a crash
 
     @property
     def hand_back_above(self) -> float:

@@ -115,8 +115,8 @@ def is_finite(value):
 
 def expected_command(action, max_speed):
     """The manual's command for ``action``, or None for a ``ValueError``: two real numbers (ints
-    or floats; bools are not numbers), finite, in [-1, 1] once float32 rounds them (as
-    ``Box.contains``), times ``max_speed``, rounded half away from zero."""
+    or floats; bools are not numbers), finite, in [-1, 1] once float32 rounds them (the action
+    space's dtype), times ``max_speed``, rounded half away from zero."""
     if isinstance(action, np.ndarray) and action.dtype != object:
         if action.dtype.kind not in "iuf" or action.shape != (2,):
             return None
