@@ -359,13 +359,14 @@ def test_cli_coach_defaults_to_the_protocols_coaching_seeds_not_evaluates_layout
     had been taught."""
     from psl_gym.cli.common import default_seed
     from psl_gym.experiments import protocol
-    from psl_gym.experiments.coaching_study import COACHING_SEEDS_FROM
 
     argv = ["coach", LOAD, "--agent", str(load_agent_file), "--out", str(tmp_path / "o.json")]
     assert main([*argv, "--json"]) == 0
     (episode,) = json.loads(capsys.readouterr().out)["per_episode"]
-    seeds = protocol.demonstration_seeds(LOAD, 0, COACHING_SEEDS_FROM + 1)
-    assert episode["seed"] == seeds[COACHING_SEEDS_FROM] != default_seed(LOAD)
+    seeds = protocol.demonstration_seeds(LOAD, 0, protocol.COACHING_SEEDS_FROM + 1)
+    assert episode["seed"] == seeds[protocol.COACHING_SEEDS_FROM] != default_seed(LOAD)
+    report = coach_agent(LOAD, load_agent_file, tmp_path / "api.json", episodes=2)
+    assert [e["seed"] for e in report["per_episode"]] == list(protocol.coaching_seeds(LOAD, 0, 2))
 
 
 def test_coaching_an_agent_without_demonstrations_says_its_takeovers_go_untested(

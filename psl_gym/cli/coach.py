@@ -29,7 +29,6 @@ import sys
 from psl_gym.cli.common import (
     CommandError,
     add_env_kwargs_argument,
-    default_coaching_seed,
     episodes_argument,
     placement_prompt,
     seed_argument,
@@ -101,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             episodes=args.episodes,
             teacher=args.teacher,
-            seed=default_coaching_seed(args.env_id) if args.seed is None else args.seed,
+            seed=args.seed,
             dataset_id=args.dataset,
             help_threshold=args.help_threshold,
             max_takeover_s=args.max_takeover,

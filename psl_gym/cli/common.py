@@ -36,18 +36,6 @@ def default_seed(env_id: str) -> int:
     return protocol.layout_seeds(env_id, 0, 1, kind="development")[0]
 
 
-def default_coaching_seed(env_id: str) -> int:
-    """The first seed the protocol keeps for coaching episodes (set 0's, past its
-    demonstrations) for a psl-gym task; 0 for any other env. ``coach``'s default ``--seed``:
-    an agent coached there is then evaluated on layouts it was not coached on."""
-    from psl_gym.experiments import protocol
-    from psl_gym.experiments.coaching_study import COACHING_SEEDS_FROM
-
-    if env_id not in protocol.TASKS:
-        return 0
-    return protocol.demonstration_seeds(env_id, 0, COACHING_SEEDS_FROM + 1)[COACHING_SEEDS_FROM]
-
-
 def placement_prompt(episodes: int) -> BeforeEpisode | None:
     """With a person at the terminal: before each episode on the real robot, stop it and wait
     for Enter while they place it at the start (nothing on the robot can). None where no one

@@ -53,6 +53,7 @@ from psl_gym.data.datasets import DatasetWriter, check_dataset_id
 from psl_gym.data.episodes import BeforeEpisode, DeferredInterrupts, EpisodeRecorder
 from psl_gym.envs.khepera import STAGE_DURATION_S, native_speeds, normalized_action
 from psl_gym.errors import FileFormatError, InputError
+from psl_gym.experiments import protocol
 from psl_gym.experiments.evaluation import StuckDetector
 from psl_gym.fileio import check_writable
 from psl_gym.learners.evidence import OUTCOMES
@@ -374,7 +375,7 @@ def coach_agent(
     *,
     episodes: int = 1,
     teacher: str = "teacher",
-    seed: int = 0,
+    seed: int | None = None,
     dataset_id: str | None = None,
     help_threshold: float | None = None,
     max_takeover_s: float = DEFAULT_MAX_TAKEOVER_S,
@@ -384,7 +385,8 @@ def coach_agent(
     any_env: bool = False,
     before_episode: BeforeEpisode | None = None,
 ) -> dict[str, Any]:
-    """Coach the agent of ``agent_path`` for ``episodes`` episodes (seeds ``seed``, ...) and save
+    """Coach the agent of ``agent_path`` for ``episodes`` episodes (seeds ``seed``, ...; by
+    default the protocol's coaching seeds of set 0, which ``evaluate`` never plays) and save
     what it learned to ``out`` after every episode; record them to ``dataset_id`` if given.
 
     Ctrl-C, SIGTERM or SIGHUP takes effect after the current step: the agent file keeps every
@@ -424,7 +426,14 @@ def coach_agent(
     kwargs = dict(env_kwargs or {})
     if teacher == "keyboard" and env_id in SIMULATED_ENV_IDS:
         kwargs.setdefault("render_mode", "rgb_array")  # the window shows the arena
-    seeds = list(seeds) if seeds is not None else list(range(seed, seed + episodes))
+    if seeds is None:
+        if seed is not None:
+            seeds = range(seed, seed + episodes)
+        elif env_id in protocol.TASKS:  # the protocol's coaching seeds: no layout evaluate plays
+            seeds = protocol.coaching_seeds(env_id, 0, episodes)
+        else:
+            seeds = range(episodes)
+    seeds = list(seeds)
     played: list[CoachedEpisode] = []
     with DeferredInterrupts() as interrupts:
         # the agent's envs, max_speed and spaces checked as for any policy

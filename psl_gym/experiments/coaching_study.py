@@ -17,7 +17,7 @@ from PSL on the set's first ``START_DEMONSTRATIONS`` teacher demonstrations:
   of the coaching episodes.
 
 Coaching episodes are on demonstration seeds of set ``r`` past any demonstration used
-(``COACHING_SEEDS_FROM``), never on development or test layouts. After K coaching episodes
+(``protocol.COACHING_SEEDS_FROM``), never on development or test layouts. After K coaching episodes
 (``Scale.coaching_episodes``) each agent is played with help off (nobody to help) on the run's
 layouts by the benchmark's own player (:func:`benchmark.play`); clean success is pooled over
 runs with Wilson intervals. One job per task and run, in the benchmark's processes.
@@ -49,7 +49,6 @@ from psl_gym.experiments.coaching import (
 from psl_gym.fileio import atomic_output, write_text_atomic
 
 START_DEMONSTRATIONS = 3
-COACHING_SEEDS_FROM = 500  # coaching episodes: demonstration seeds of the set from here on
 DEMONSTRATIONS, ROBOT_GATED, TEACHER_GATED = "demonstrations", "robot-gated", "teacher-gated"
 ARMS = (DEMONSTRATIONS, ROBOT_GATED, TEACHER_GATED)
 
@@ -117,8 +116,9 @@ def check_job(job: StudyJob) -> StudyJob:
     episodes = list(job.episodes)
     if not episodes or episodes != sorted(set(episodes)) or episodes[0] < 1:
         raise InputError(f"coaching points must increase from 1, got {job.episodes}")
-    if episodes[-1] > protocol.MAX_PER_SET - COACHING_SEEDS_FROM:
-        raise InputError(f"at most {protocol.MAX_PER_SET - COACHING_SEEDS_FROM} coaching episodes")
+    if episodes[-1] > protocol.MAX_PER_SET - protocol.COACHING_SEEDS_FROM:
+        most = protocol.MAX_PER_SET - protocol.COACHING_SEEDS_FROM
+        raise InputError(f"at most {most} coaching episodes")
     if not job.layout_seeds:
         raise InputError("a coaching job needs layouts to play")
     return job
@@ -192,7 +192,7 @@ class _Teacher:
     def count_for(self, seconds: float) -> int:
         """The fewest demonstrations (at least the start's) that take ``seconds``."""
         count = START_DEMONSTRATIONS
-        while self.seconds(count) < seconds and count < COACHING_SEEDS_FROM:
+        while self.seconds(count) < seconds and count < protocol.COACHING_SEEDS_FROM:
             count += 1
         return count
 
@@ -230,7 +230,7 @@ def _run_study_job(job: StudyJob) -> StudyResult:
             Point(arm, 0, coaching_episodes=0, outcomes=outcomes, **shared)
             for arm in (DEMONSTRATIONS, ROBOT_GATED, TEACHER_GATED)
         ]
-        coaching_seeds = seeds[COACHING_SEEDS_FROM : COACHING_SEEDS_FROM + job.episodes[-1]]
+        coaching_seeds = protocol.coaching_seeds(job.env_id, job.run, job.episodes[-1], job.seed)
         for arm in (ROBOT_GATED, TEACHER_GATED):
             agent = fit_psl(start)
             agent.set_help(job.settings.help_threshold if arm == ROBOT_GATED else None)
@@ -521,7 +521,6 @@ def table(summary: dict[str, Any]) -> str:
 
 __all__ = [
     "ARMS",
-    "COACHING_SEEDS_FROM",
     "Point",
     "Settings",
     "StudyJob",

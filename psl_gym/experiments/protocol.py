@@ -125,6 +125,7 @@ SET_STRIDE = 1_000
 RUN_STRIDE = 1_500_000
 MAX_SETS = TASK_STRIDE // SET_STRIDE  # 100
 MAX_PER_SET = SET_STRIDE  # demonstrations or rollouts of one set
+COACHING_SEEDS_FROM = 500  # coaching episodes: demonstration seeds of a set from here on
 MAX_RUN_SEED = (2**32 - 1) // RUN_STRIDE - 1  # numpy's legacy seeding takes no more than 2**32 - 1
 BENCHMARK_SETS = 10  # independent demonstration sets per task
 BENCHMARK_ROLLOUTS = 40  # test layouts per set
@@ -154,6 +155,13 @@ def _seeds(kind: str, env_id: str, set_index: int, count: int, run_seed: int) ->
 def demonstration_seeds(env_id: str, set_index: int, count: int, run_seed: int = 0) -> range:
     """The seeds of demonstration set ``set_index`` of a task."""
     return _seeds("demonstrations", env_id, set_index, count, run_seed)
+
+
+def coaching_seeds(env_id: str, set_index: int, count: int, run_seed: int = 0) -> range:
+    """The seeds of coaching episodes for set ``set_index``: its demonstration seeds from
+    ``COACHING_SEEDS_FROM`` on, past any demonstration used, on no development or test layout."""
+    seeds = demonstration_seeds(env_id, set_index, COACHING_SEEDS_FROM + count, run_seed)
+    return seeds[COACHING_SEEDS_FROM:]
 
 
 def layout_seeds(
