@@ -572,12 +572,14 @@ def _episode_problem(episode: Any, dataset: Any) -> str | None:
             return f"its {kind} are no array of numbers"
         if shape is not None and (rows.ndim != len(shape) + 1 or rows.shape[1:] != shape):
             return f"its {kind} have shape {rows.shape}, not (steps, {', '.join(map(str, shape))})"
-        if not np.isfinite(rows).all():
-            row = int(np.argwhere(~np.isfinite(rows))[0][0])
+        bad = ~np.isfinite(rows)
+        if bad.any():
+            row = int(np.argwhere(bad)[0][0])
             return f"its {kind} hold a value that is not finite (NaN or infinite) in row {row}"
         low, high = getattr(space, "low", None), getattr(space, "high", None)
-        if low is not None and high is not None and ((rows < low) | (rows > high)).any():
-            row = int(np.argwhere((rows < low) | (rows > high))[0][0])
+        bad = False if low is None or high is None else (rows < low) | (rows > high)
+        if np.any(bad):
+            row = int(np.argwhere(bad)[0][0])
             return (
                 f"its {kind} hold a value outside the dataset's space "
                 f"({np.min(low):g} to {np.max(high):g}) in row {row}"
