@@ -292,7 +292,7 @@ def test_the_upper_layer_tells_a_first_segment_from_a_later_one_of_the_same_cont
     # "drive" twice, 15 stages first and 25 at the end: without the start marker the upper
     # layer could not say which length the first one has
     composite = drive(15) + wait(30)[1:] + drive(25)[1:]
-    agent = ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [composite])
+    agent = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}, [composite])
     assert agent.training["upper"]["segments"] == [["drive", "wait", "drive"]]
     memory = agent.step(ContextMemory(), FAR)
     assert memory.upper == (UPPER_START, "drive")
@@ -303,7 +303,7 @@ def test_the_upper_layer_tells_a_first_segment_from_a_later_one_of_the_same_cont
 def test_a_context_that_stands_longer_than_its_demonstrations_did_hands_over():
     standing = [FAR] + [STOP, FAR] * 3 + [GO, FAR] * 3  # it stood 3 stages at most
     composite = standing + drive(40)[1:] + wait(30)[1:]
-    agent = ContextAgent.fit({"go": [standing], "wait": [wait(10)]}, [composite])
+    agent = ContextAgent.fit({"go": [standing + drive(40)[1:]], "wait": [wait(10)]}, [composite])
     assert agent.agents[0].training["longest_stand"] == 3
     assert agent.training["upper"]["segments"][0][:2] == ["go", "wait"]
     memory = agent.step(ContextMemory(), FAR)
@@ -345,7 +345,7 @@ def test_total_lengths_count_from_the_episode_start():
     # upper layer learns where each segment ends counted from the start, so a handover that
     # comes early or late does not move the next one's
     composite = drive(12) + wait(30)[1:] + drive(25)[1:]
-    contexts = {"drive": [drive(10)], "wait": [wait(10)]}
+    contexts = {"drive": [drive(30)], "wait": [wait(10)]}
     total = ContextAgent.fit(contexts, [composite], lengths="total", fraction=1.0)
     segment = ContextAgent.fit(contexts, [composite])
     assert total.training["upper"]["segments"] == [["drive", "wait", "drive"]]
@@ -368,7 +368,7 @@ def test_a_switch_counts_its_stage_to_the_new_context_as_the_upper_layers_segmen
     old one, so every length the upper layer was asked about was a stage long (a review)."""
     creep = [NEAR] + [(5, 5), NEAR] * 30  # a behaviour that makes way, slowly, before something
     composite = drive(12) + creep[1:]
-    agent = ContextAgent.fit({"drive": [drive(10)], "creep": [creep[:21]]}, [composite])
+    agent = ContextAgent.fit({"drive": [drive(10)], "creep": [creep]}, [composite])
     assert agent.training["upper"]["segments"] == [["drive", "creep"]]
     memory, events = ContextMemory(), composite
     for k in range((len(events) + 1) // 2):
@@ -391,7 +391,7 @@ def test_a_demonstration_is_segmented_by_its_actions_too():
     mostly_go = [GO, FAR, GO, FAR, GO, FAR, STOP, FAR]  # 4 stages each
     mostly_stop = [STOP, FAR, STOP, FAR, STOP, FAR, GO, FAR]
     agent = ContextAgent.fit(
-        {"go": [[FAR] + mostly_go * 5], "stop": [[FAR] + mostly_stop * 5]}, depth_cap=None
+        {"go": [[FAR] + mostly_go * 15], "stop": [[FAR] + mostly_stop * 10]}, depth_cap=None
     )
     composite = [FAR] + mostly_go * 10 + mostly_stop * 10
     assert agent.evidence == "observations"

@@ -118,6 +118,9 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
         (["--fraction", "0"], "must be above 0"),
         (["--fraction", "nan"], "must be above 0"),
         (["--lengths", "miles"], "invalid choice"),
+        (["--switch-cost", "-1"], "must be a finite number of at least 0"),
+        (["--switch-cost", "nan"], "must be a finite number of at least 0"),
+        (["--switch-cost", "inf"], "must be a finite number of at least 0"),
     ):  # argparse's usage error, before any training
         with pytest.raises(SystemExit) as caught:
             main([*argv, *bad])
@@ -128,6 +131,13 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
     assert library.statistics()["max_length"] <= 3 and library.training["criterion"] == "actions"
     plain = ["train", "load-v0", "--out", str(out), "--lengths", "total"]
     assert main(plain) == 2 and "for --algo psl-contexts only" in capsys.readouterr().err
+    plain = ["train", "load-v0", "--out", str(out), "--switch-cost", "20"]
+    assert main(plain) == 2 and "--switch-cost for --algo psl-contexts" in capsys.readouterr().err
+    record_dataset(protocol.LOAD, "composite-v0", episodes=1, seed=5, progress=False)
+    with_upper = [*argv, "--composite", "composite-v0", "--max-passes", "1"]
+    assert main([*with_upper, "--switch-cost", "20"]) == 0
+    capsys.readouterr()
+    assert ContextAgent.load(out).training["upper"]["switch_cost"] == 20.0
     plain = ["train", "load-v0", "--out", str(out), "--composite", "other-v0"]
     assert (
         main(plain) == 2 and "--composite for --algo psl-contexts only" in capsys.readouterr().err

@@ -16,7 +16,10 @@ its scores minus the active context's over any recent stretch (a CUSUM).
 Upper layer. A PSL over the segments of composite demonstrations (Task 4): the forward models
 split each composite demonstration into contexts, unlabelled (:meth:`ContextAgent.segment`,
 a Viterbi segmentation: least score lost plus ``switch_cost`` per switch; a demonstration's
-actions are the teacher's, so they are scored as evidence too), and the upper
+actions are the teacher's, so they are scored as evidence too; no segment drives farther than
+``SEGMENT_TRAVEL_MARGIN`` times its context's longest demonstration, since a behaviour done
+within a task takes about as long as done alone, while libraries that all drive corridors
+would otherwise let one of them take the next one's corridors too), and the upper
 stream of each is ``(start, context, length bin, context, length bin, ...)``: the start marker
 lets a context that comes first and again later have a length for each. A segment's length
 is how far its commands drove the robot (:func:`travel`: turning on the spot and waiting count
@@ -101,6 +104,10 @@ DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or l
 LENGTHS = ("segment", "total")
 DEFAULT_LENGTHS = "segment"
 STAND_MARGIN = 1.5  # times a context's longest stand in its demonstrations: it has run out
+# Times a context's longest demonstration (its travel): the most one of its segments may drive
+# in a composite demonstration. A behaviour done as part of a task takes about as long as it did
+# alone; without the bound a library that drives corridors as the next one does takes both.
+SEGMENT_TRAVEL_MARGIN = 1.25
 BINS_PER_OCTAVE = 16  # length bins: sixteenths of an octave (2 % apart)
 # The largest length bin an upper layer may hold: 2**1000 travel, far beyond any episode's, and
 # a float still (``bin_stages`` overflows past 1024 octaves); bins are never negative.
@@ -120,6 +127,11 @@ def stands(action: Event) -> bool:
     """Whether an action makes no way: it holds the robot still or turns it on the spot (a
     library that spins on and on has run past its demonstrations as one that stands does)."""
     return is_action_event(action) and travel(action) == 0
+
+
+def sequence_travel(sequence: Sequence[Event]) -> float:
+    """How far a demonstration's actions drove the robot (:func:`travel`, summed)."""
+    return sum(travel(action) for action in sequence[1::2])
 
 
 def longest_stand(sequence: Sequence[Event]) -> int:
@@ -232,8 +244,10 @@ class ContextAgent:
         self.training = dict(training or {})
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
-        # stages each context stood still at most in its demonstrations (None: not known)
+        # stages each context stood still at most in its demonstrations (None: not known), and
+        # how far its longest one drove
         self._stands = [agent.training.get("longest_stand") for agent in self.agents]
+        self._travels = [agent.training.get("longest_travel") for agent in self.agents]
 
     @property
     def no_match_count(self) -> int:
@@ -272,6 +286,7 @@ class ContextAgent:
             )
             agent.training["episodes"] = len(sequences)
             agent.training["longest_stand"] = max(map(longest_stand, sequences), default=0)
+            agent.training["longest_travel"] = max(map(sequence_travel, sequences), default=0.0)
             agent.demonstrations = []  # a context is not coached, and its file keeps none
             agents[name] = agent
         made = cls(agents, **options)
@@ -283,6 +298,8 @@ class ContextAgent:
         self, composites: Sequence[Sequence[Event]], *, switch_cost: float = DEFAULT_SWITCH_COST
     ) -> list[list]:
         """Learn the upper layer from composite sequences; returns their upper streams."""
+        if not 0 <= switch_cost < math.inf:
+            raise ValueError(f"switch_cost must be a finite number >= 0, got {switch_cost!r}")
         streams = []
         for sequence in composites:
             labels = self.segment(sequence, switch_cost=switch_cost)
@@ -308,6 +325,7 @@ class ContextAgent:
             "composites": len(composites),
             "segments": [stream[1::2] for stream in streams],
             "size": len(upper),
+            "switch_cost": switch_cost,
         }
         return streams
 
@@ -333,23 +351,20 @@ class ContextAgent:
         evidence: str | None = None,
     ) -> list[int]:
         """The context of every stage of a demonstration (its first stage included), with the
-        least score lost plus ``switch_cost`` per switch (Viterbi, offline)."""
+        least score lost plus ``switch_cost`` per switch (Viterbi, offline), each segment within
+        its context's bound (``SEGMENT_TRAVEL_MARGIN``; none for contexts from older files)."""
         scores = self.stage_scores(sequence, evidence or SEGMENT_EVIDENCE)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
-        loss = 1.0 - scores
-        count = loss.shape[1]
-        cost = loss[0].copy()
-        back = np.zeros(loss.shape, dtype=np.int64)
-        for k in range(1, len(loss)):
-            best = int(np.argmin(cost))
-            switch = cost[best] + switch_cost
-            back[k] = np.where(cost <= switch, np.arange(count), best)
-            cost = np.minimum(cost, switch) + loss[k]
-        labels = [int(np.argmin(cost))]
-        for k in range(len(loss) - 1, 0, -1):
-            labels.append(int(back[k, labels[-1]]))
-        labels.reverse()
+        bounds = [
+            None if longest is None or longest <= 0 else SEGMENT_TRAVEL_MARGIN * longest
+            for longest in self._travels
+        ]
+        if len(self.agents) == 1 or all(bound is None for bound in bounds):
+            labels = _viterbi(1.0 - scores, switch_cost)
+        else:
+            moved = [travel(action) for action in sequence[1 : 2 * len(scores) : 2]]
+            labels = _bounded_viterbi(1.0 - scores, switch_cost, moved, bounds)
         return [labels[0], *labels]  # stage 0 (the reset observation) as stage 1
 
     # --------------------------------------------------------------- recognition
@@ -596,6 +611,67 @@ class ContextAgent:
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def _viterbi(loss: np.ndarray, switch_cost: float) -> list[int]:
+    """The labels (one per row of ``loss``) with least loss plus ``switch_cost`` per switch."""
+    count = loss.shape[1]
+    cost = loss[0].copy()
+    back = np.zeros(loss.shape, dtype=np.int64)
+    for k in range(1, len(loss)):
+        best = int(np.argmin(cost))
+        switch = cost[best] + switch_cost
+        back[k] = np.where(cost <= switch, np.arange(count), best)
+        cost = np.minimum(cost, switch) + loss[k]
+    labels = [int(np.argmin(cost))]
+    for k in range(len(loss) - 1, 0, -1):
+        labels.append(int(back[k, labels[-1]]))
+    labels.reverse()
+    return labels
+
+
+def _bounded_viterbi(
+    loss: np.ndarray, switch_cost: float, moved: Sequence[float], bounds: Sequence[float | None]
+) -> list[int]:
+    """:func:`_viterbi` where a segment of context c drives at most ``bounds[c]`` (``moved``:
+    each row's travel; None: no bound). A semi-Markov search over each segment's start: a few
+    thousand stages and a handful of contexts, so plain loops over numpy rows suffice."""
+    stages, count = loss.shape
+    summed = np.vstack([np.zeros(count), np.cumsum(loss, axis=0)])  # summed[t]: rows < t
+    driven = np.concatenate([[0.0], np.cumsum(moved)])
+    best = np.full((stages + 1, count), math.inf)  # best[t, c]: rows < t, the last segment c
+    start = np.zeros((stages + 1, count), dtype=np.int64)
+    before = np.zeros((stages + 1, count), dtype=np.int64)  # the context before that segment
+    for t in range(1, stages + 1):
+        for c in range(count):
+            first = 0
+            if bounds[c] is not None:  # the earliest start within the bound (``driven`` rises)
+                first = int(np.searchsorted(driven, driven[t] - bounds[c] - 1e-9, side="left"))
+            if first >= t:
+                continue
+            entry = np.full(t - first, math.inf)
+            entry_from = np.zeros(t - first, dtype=np.int64)
+            if first == 0:
+                entry[0] = 0.0
+            lo = max(first, 1)
+            if lo < t:
+                others = best[lo:t].copy()
+                others[:, c] = math.inf  # a segment ends where another context's begins
+                entry_from[lo - first :] = np.argmin(others, axis=1)
+                entry[lo - first :] = others.min(axis=1) + switch_cost
+            total = entry + summed[t, c] - summed[first:t, c]
+            pick = int(np.argmin(total))
+            best[t, c], start[t, c] = total[pick], first + pick
+            before[t, c] = entry_from[pick]
+    if not np.isfinite(best[stages]).any():  # no labelling within the bounds
+        return _viterbi(loss, switch_cost)
+    labels: list[int] = []
+    t, c = stages, int(np.argmin(best[stages]))
+    while t > 0:
+        s = int(start[t, c])
+        labels[:0] = [c] * (t - s)
+        t, c = s, int(before[t, c])
+    return labels
 
 
 def _check_upper_events(events: list[Any], names: Collection[str]) -> None:

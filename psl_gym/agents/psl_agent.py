@@ -51,6 +51,7 @@ array([0.25, 0.25], dtype=float32)
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -508,6 +509,11 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
         count = training.get(key, 0)
         if not ((count is None and nullable) or (type(count) is int and count >= 0)):
             raise ValueError(f"training '{key}' must be a whole number, got {short_repr(count)}")
+    longest = training.get("longest_travel")  # a two-layer context's bound on its segments
+    if not (longest is None or (type(longest) in (int, float) and 0 <= longest < math.inf)):
+        raise ValueError(
+            f"training 'longest_travel' must be a finite number >= 0, got {short_repr(longest)}"
+        )
     tally = training.get("corrections", {})
     if not (
         isinstance(tally, dict)

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import textwrap
 from typing import Any
 
-from psl_gym.agents.contexts import DEFAULT_FRACTION, LENGTHS, MAX_FRACTION
+from psl_gym.agents.contexts import DEFAULT_FRACTION, DEFAULT_SWITCH_COST, LENGTHS, MAX_FRACTION
 from psl_gym.agents.encoding import (
     DEFAULT_CLOSE_THRESHOLD,
     DEFAULT_HYSTERESIS,
@@ -76,6 +77,17 @@ def fraction_argument(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
     if not 0 < value <= MAX_FRACTION:  # also refuses NaN
         raise argparse.ArgumentTypeError(f"must be above 0 and at most {MAX_FRACTION:g}")
+    return value
+
+
+def switch_cost_argument(text: str) -> float:
+    """The score a switch costs in segmenting a composite demonstration: finite, at least 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
+    if not 0 <= value < math.inf:  # also refuses NaN
+        raise argparse.ArgumentTypeError("must be a finite number of at least 0")
     return value
 
 
@@ -160,6 +172,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="share of its predicted length after which a context hands over "
         f"(default {DEFAULT_FRACTION:g})",
     )
+    contexts.add_argument(
+        "--switch-cost",
+        type=switch_cost_argument,
+        default=None,
+        metavar="SCORE",
+        help="the score a switch costs in segmenting the composite demonstrations "
+        f"(default {DEFAULT_SWITCH_COST:g}; higher: fewer, longer segments)",
+    )
     parser.add_argument("--json", action="store_true", help="print the statistics as JSON")
 
 
@@ -181,11 +201,11 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--env is for --algo psl and ppo, not --algo {args.algo}")
     switching = {  # the two-layer agent's settings given on the command line
         name: getattr(args, name)
-        for name in ("lengths", "fraction")
+        for name in ("lengths", "fraction", "switch_cost")
         if getattr(args, name) is not None
     }
     if args.algo != "psl-contexts" and switching:
-        flags = " and ".join(f"--{name}" for name in switching)
+        flags = " and ".join(f"--{name.replace('_', '-')}" for name in switching)
         raise CommandError(f"{flags} for --algo psl-contexts only")
     if args.algo != "ppo" and args.env_kwarg:
         # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
