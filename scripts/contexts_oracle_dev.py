@@ -4,7 +4,8 @@ The oracle reads the simulator's phase and way points, which no agent has, and m
 of that sub-task active (:data:`psl_gym.experiments.recognition.PHASE_SUB_TASKS`); the context's
 library then drives as in the two-layer agent. At a switch the new context gets the recent
 events as its history (``carried``, as the agent does) or none (``fresh``). The same agent is
-also played with its own recognition. Demonstrations by the scripted teacher or by the
+also played with its own recognition, and single-library PSL trained on the same
+demonstrations (the benchmark's ``psl``). Demonstrations by the scripted teacher or by the
 hand-written controllers of ``scripts/event_controller_dev.py``; development layouts only.
 
     PYTHONPATH=. python3 scripts/contexts_oracle_dev.py --source controller --sets 3 --seed 1
@@ -25,6 +26,7 @@ from psl_gym.envs.khepera import normalized_action
 from psl_gym.envs.registration import make_env
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.recognition import PHASE_SUB_TASKS, fit_contexts
+from psl_gym.experiments.training import fit_psl
 
 
 class OracleSwitch:
@@ -59,7 +61,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="run seed: other sets and layouts")
     add_kwargs_argument(parser, "--option", "a fit_contexts option (JSON)", "NAME=VALUE")
     args = parser.parse_args()
-    outcomes: dict[str, list] = {"oracle, fresh": [], "oracle, carried": [], "recognition": []}
+    outcomes: dict[str, list] = {
+        "oracle, fresh": [],
+        "oracle, carried": [],
+        "recognition": [],
+        "psl, one library": [],
+    }
     for set_index in range(args.sets):
         demos = set_demonstrations(protocol.DELIVERY, set_index, args.seed, args.source)
         agent = fit_contexts(demos, **dict(args.option))
@@ -72,6 +79,7 @@ def main() -> None:
                 "oracle, fresh": OracleSwitch(agent, env, carried=False),
                 "oracle, carried": OracleSwitch(agent, env, carried=True),
                 "recognition": agent,
+                "psl, one library": fit_psl(demos),
             }
             for name, player in players.items():
                 outcomes[name] += [benchmark.play(env, player, seed) for seed in layouts]
