@@ -20,7 +20,8 @@ import copy
 import json
 import time
 
-from psl_gym.agents.psl_agent import PSLAgent, _started, demonstration_events
+from psl_gym.agents.encoding import started
+from psl_gym.agents.psl_agent import PSLAgent, demonstration_events
 from psl_gym.experiments import benchmark, protocol
 from psl_gym.experiments.training import fit_psl
 from psl_gym.learners.evidence import Occurrences
@@ -57,7 +58,7 @@ def best_us_per_event(learners: dict, agent, cut, repeats: int) -> dict[str, flo
 
 def library_learn(agent, history, taught) -> None:
     """The baseline: ``PSL.learn`` alone, after the same history, as ``learn_stages`` calls it."""
-    context = _started(history)[-agent._history_cap :]
+    context = started(history)[-agent._history_cap :]
     specific = agent.library.confidence_update == "authors"
     agent.library.learn([*context, *taught], start=len(context), specific=specific)
 

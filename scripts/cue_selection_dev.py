@@ -22,8 +22,8 @@ os.environ.setdefault("CUE", "travel")  # read by heading_cue_dev at import
 
 import heading_cue_dev  # noqa: E402
 
-from psl_gym.agents.encoding import EventEncoder, is_action_event  # noqa: E402
-from psl_gym.agents.psl_agent import EPISODE_START, PSLAgent  # noqa: E402
+from psl_gym.agents.encoding import EPISODE_START, EventEncoder, is_action_event  # noqa: E402
+from psl_gym.agents.psl_agent import PSLAgent  # noqa: E402
 from psl_gym.experiments import benchmark, protocol  # noqa: E402
 
 ENCODINGS = {"plain": EventEncoder.episode_events, "travel": heading_cue_dev.episode_events}

@@ -29,9 +29,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import heading_cue_dev  # noqa: E402
 
-from psl_gym.agents.encoding import EventEncoder  # noqa: E402
+from psl_gym.agents.encoding import EPISODE_START, EventEncoder  # noqa: E402
 from psl_gym.agents.psl_agent import (  # noqa: E402
-    EPISODE_START,
     EnvMemory,
     PSLAgent,
     batched_predict,

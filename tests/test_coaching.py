@@ -11,8 +11,9 @@ from helpers import FAKE_ID
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from psl_gym.agents.encoding import EPISODE_START
 from psl_gym.agents.familiarity import decayed, forward_score
-from psl_gym.agents.psl_agent import EPISODE_START, STOP, EnvMemory, PSLAgent
+from psl_gym.agents.psl_agent import STOP, EnvMemory, PSLAgent
 from psl_gym.agents.teachers import make_teacher
 from psl_gym.cli import main
 from psl_gym.data.datasets import load_dataset

@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from psl_gym.agents.psl_agent import EPISODE_START, PSLAgent
+from psl_gym.agents.encoding import EPISODE_START
+from psl_gym.agents.psl_agent import PSLAgent
 from psl_gym.errors import FileFormatError
 from psl_gym.learners import PSL
 from psl_gym.learners.evidence import Occurrences, new_hypotheses, weigh

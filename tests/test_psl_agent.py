@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from psl_gym.agents import PSLAgent, load_agent
-from psl_gym.agents.encoding import EventEncoder
-from psl_gym.agents.psl_agent import EPISODE_START, EnvMemory
+from psl_gym.agents.encoding import EPISODE_START, EventEncoder
+from psl_gym.agents.psl_agent import EnvMemory
 from psl_gym.envs.khepera import native_speeds
 from psl_gym.envs.spaces import action_space, observation_space
 from psl_gym.errors import FileFormatError

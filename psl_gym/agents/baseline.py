@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from psl_gym.agents.psl_agent import env_ids_from_json
+from psl_gym.agents.agent_json import env_ids_from_json
 from psl_gym.envs.khepera import (
     DEFAULT_MAX_SPEED,
     IR_MAX_READING,

@@ -65,6 +65,12 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from psl_gym.agents.agent_json import (
+    encoder_from_json,
+    env_ids_from_json,
+    space_from_json,
+    space_to_json,
+)
 from psl_gym.agents.encoding import ActionEvent, Event, EventEncoder, is_action_event
 from psl_gym.agents.familiarity import EVIDENCE, decayed, forward_score
 from psl_gym.agents.psl_agent import (
@@ -74,10 +80,6 @@ from psl_gym.agents.psl_agent import (
     agent_from_json,
     agent_to_json,
     batched_predict,
-    encoder_from_json,
-    env_ids_from_json,
-    space_from_json,
-    space_to_json,
 )
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError

@@ -36,7 +36,7 @@ thresholds. Its measurements: ``docs/experiments.md``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,11 +57,18 @@ DEFAULT_HYSTERESIS = 0.1  # relative margin around each threshold (module docstr
 ObservationEvent = tuple[int, ...]  # 8 levels in {FAR, MEDIUM, CLOSE}
 ActionEvent = tuple[int, int]  # (left, right) native speed units (8 mm/s each)
 Event = ObservationEvent | ActionEvent
+EPISODE_START: Event = ()  # the first event of every sequence a PSL library learns or acts on
 
 
 def is_action_event(event: object) -> bool:
     """Whether ``event`` is an action event (a pair of wheel speeds)."""
     return isinstance(event, tuple) and len(event) == 2
+
+
+def started(sequence: Iterable[Event]) -> list[Event]:
+    """``sequence`` from the episode's start: ``EPISODE_START`` first (added where missing)."""
+    events = list(sequence)
+    return events if events[:1] == [EPISODE_START] else [EPISODE_START, *events]
 
 
 def action_event(speeds: Sequence[int]) -> ActionEvent:

@@ -61,25 +61,38 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from psl_gym.agents.agent_json import (
+    check_agent_events,
+    check_speeds,
+    demonstrations_from_json,
+    demonstrations_to_json,
+    encoder_from_json,
+    env_ids_from_json,
+    library_from_json,
+    observations_after_from_json,
+    require_object,
+    require_string,
+    space_from_json,
+    space_to_json,
+)
 from psl_gym.agents.encoding import (
-    CLOSE,
+    EPISODE_START,
     ActionEvent,
     Event,
     EventEncoder,
     ObservationEvent,
     is_action_event,
+    started,
 )
 from psl_gym.agents.familiarity import decayed, forward_score
 from psl_gym.envs.khepera import (
     DEFAULT_MAX_SPEED,
-    NATIVE_SPEED_LIMIT,
-    NUM_IR_SENSORS,
     check_max_speed,
     normalized_action,
 )
 from psl_gym.errors import FileFormatError
 from psl_gym.fileio import read_json, short_repr, write_json_atomic
-from psl_gym.learners import PSL, PassResult, codec
+from psl_gym.learners import PSL, PassResult
 from psl_gym.learners.evidence import OUTCOMES, Occurrences, new_hypotheses, weigh
 from psl_gym.learners.psl import MAX_PASSES, TARGET_ACCURACY
 from psl_gym.learners.trace import LearnTrace
@@ -90,7 +103,6 @@ AGENT_FILE_FORMAT = "psl-agent"
 # (older agents learn takeovers untested)
 AGENT_FILE_VERSION = 4
 STOP: ActionEvent = (0, 0)
-EPISODE_START: Event = ()  # the first event of every sequence the library learns or acts on
 CRITERIA = ("events", "actions")  # what the training criterion counts
 FALLBACKS = ("repeat", "stop", "nearest")  # what the agent does where PSL has no action
 DEFAULT_FALLBACK = "nearest"
@@ -180,7 +192,7 @@ class PSLAgent:
             raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
         if max_passes < 1:
             raise ValueError(f"max_passes must be at least 1, got {max_passes!r}")
-        sequences = [_started(sequence) for sequence in sequences]
+        sequences = [started(sequence) for sequence in sequences]
         self.demonstrations += sequences
         self._occurrences = None  # the library changes: its table is made again when needed
         for sequence in sequences:
@@ -239,7 +251,7 @@ class PSLAgent:
         ``docs/psl.md``); ``training["corrections"]`` tallies the outcomes. Untested: an agent
         without demonstrations (a file before version 4) and a ``"matching"`` library.
         """
-        history = _started(context)[-(self._history_cap + 1) :]
+        history = started(context)[-(self._history_cap + 1) :]
         sequence = [*history, *events]
         taught = sequence[max(len(history) - 1, 0) :]  # the taught events, and the one before
         # the agent's own stages are history only: they are not learned as if demonstrated
@@ -424,8 +436,8 @@ class PSLAgent:
         """
         entry = agent_to_json(self)
         demonstrations = demonstrations_to_json(self.demonstrations)
-        _check_agent_events(demonstrations["events"], "demonstration")
-        _check_speeds(demonstrations["events"], self.max_speed)
+        check_agent_events(demonstrations["events"], "demonstration")
+        check_speeds(demonstrations["events"], self.max_speed)
         write_json_atomic(
             path,
             {
@@ -463,7 +475,7 @@ class PSLAgent:
                 observation_space=space_from_json(document["observation_space"]),
                 action_space=space_from_json(document["action_space"]),
             )
-            help_setting = _require_object(document.get("help", {}), "help")
+            help_setting = require_object(document.get("help", {}), "help")
             threshold = help_setting.get("threshold")
             if threshold is not None and type(threshold) not in (int, float):
                 raise ValueError(f"help threshold must be a number, got {short_repr(threshold)}")
@@ -483,7 +495,7 @@ def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
     pass the loader's checks (``ValueError`` otherwise), so a file of them loads; that costs a
     look at each distinct event and ``observations_after`` entry, not at each hypothesis."""
     entry = {
-        "library": _library_from_json(agent.library.to_dict()),
+        "library": library_from_json(agent.library.to_dict()),
         "env_ids": agent.env_ids,
         "training": agent.training,
         "fallback": agent.fallback,
@@ -492,9 +504,9 @@ def agent_to_json(agent: PSLAgent) -> dict[str, Any]:
             for action, events in sorted(agent.observations_after.items())
         ],
     }
-    _observations_after(entry["observations_after"])
-    _check_speeds(entry["library"]["events"], agent.max_speed)
-    _check_speeds(agent.observations_after, agent.max_speed)
+    observations_after_from_json(entry["observations_after"])
+    check_speeds(entry["library"]["events"], agent.max_speed)
+    check_speeds(agent.observations_after, agent.max_speed)
     return entry
 
 
@@ -524,62 +536,18 @@ def agent_from_json(entry: dict[str, Any], **settings: Any) -> PSLAgent:
             f"'corrections' must count {', '.join(OUTCOMES)} in whole numbers: {short_repr(tally)}"
         )
     agent = PSLAgent(
-        PSL.from_dict(_library_from_json(entry["library"])),
+        PSL.from_dict(library_from_json(entry["library"])),
         env_ids=env_ids_from_json(entry["env_ids"]),
         training=training,
-        fallback=_require_string(entry["fallback"], "fallback"),
+        fallback=require_string(entry["fallback"], "fallback"),
         **settings,
     )
-    agent.observations_after = _observations_after(entry.get("observations_after", []))
-    agent.demonstrations = _demonstrations_from_json(entry.get("demonstrations"))
-    _check_speeds(entry["library"]["events"], agent.max_speed)
-    _check_speeds(agent.observations_after, agent.max_speed)
-    _check_speeds((e for sequence in agent.demonstrations for e in sequence), agent.max_speed)
+    agent.observations_after = observations_after_from_json(entry.get("observations_after", []))
+    agent.demonstrations = demonstrations_from_json(entry.get("demonstrations"))
+    check_speeds(entry["library"]["events"], agent.max_speed)
+    check_speeds(agent.observations_after, agent.max_speed)
+    check_speeds((e for sequence in agent.demonstrations for e in sequence), agent.max_speed)
     return agent
-
-
-def _check_speeds(events: Iterable[Any], max_speed: int) -> None:
-    """``ValueError`` for an action event (checked events: lists or tuples) faster than the
-    agent's ``max_speed``: it would be sent clipped while the agent's history kept speeds the
-    robot never drove at."""
-    for event in events:
-        if len(event) == 2 and max(abs(event[0]), abs(event[1])) > max_speed:
-            raise ValueError(
-                f"action event {list(event)} is faster than the agent's max_speed {max_speed}"
-            )
-
-
-def demonstrations_to_json(sequences: Sequence[Sequence[Event]]) -> dict[str, Any]:
-    """The file form of an agent's demonstrations: each distinct event once in ``events``, and
-    ``sequences`` of indices into it."""
-    table = codec.EventTable()
-    rows = [[table(event) for event in sequence] for sequence in sequences]
-    return {"events": table.events, "sequences": rows}
-
-
-def _demonstrations_from_json(value: Any) -> list[list[Event]]:
-    """:func:`demonstrations_to_json`'s form read back, every event an agent's (None: none)."""
-    if value is None:
-        return []
-    _require_object(value, "demonstrations")
-    events = value.get("events")
-    rows = value.get("sequences")
-    if not isinstance(events, list) or not isinstance(rows, list):
-        raise ValueError("'demonstrations' must hold lists 'events' and 'sequences'")
-    _check_agent_events(events, "demonstration")
-    decoded = [codec.decode_event(event) for event in events]
-    sequences = []
-    for row in rows:
-        if not isinstance(row, list) or not all(type(index) is int for index in row):
-            raise ValueError(f"a demonstration must be a list of event indices: {short_repr(row)}")
-        sequences.append(_started(codec.index_in(decoded, i, "a demonstration") for i in row))
-    return sequences
-
-
-def _started(sequence: Iterable[Event]) -> list[Event]:
-    """``sequence`` from the episode's start: ``EPISODE_START`` first (added where missing)."""
-    events = list(sequence)
-    return events if events[:1] == [EPISODE_START] else [EPISODE_START, *events]
 
 
 def _is_observation(event: Event) -> bool:
@@ -604,110 +572,6 @@ def _action_accuracy(sequences: list[list[Event]], traces: list[Any]) -> float:
                 total += 1
                 hits += bool(correct)
     return hits / total if total else 1.0
-
-
-def _observations_after(rows: Any) -> dict[ActionEvent, set[ObservationEvent]]:
-    """``observations_after`` from its file form: ``[[action, [observation, ...]], ...]``."""
-    if not isinstance(rows, list):
-        raise ValueError("'observations_after' must be a list")
-    table: dict[ActionEvent, set[ObservationEvent]] = {}
-    for row in rows:
-        if not (isinstance(row, list) and len(row) == 2 and isinstance(row[1], list)):
-            raise ValueError(
-                f"an 'observations_after' row must be [action, [observations]]: {short_repr(row)}"
-            )
-        action, events = row
-        if not _is_int_list(action, 2) or not all(_is_levels(event) for event in events):
-            raise ValueError(
-                f"observations after {short_repr(action)}: not 8 levels after 2 speeds"
-            )
-        table[(action[0], action[1])] = {tuple(event) for event in events}
-    return table
-
-
-def _library_from_json(library: Any) -> dict[str, Any]:
-    """The library payload, if every event in it is an agent's: 8 levels, 2 wheel speeds or
-    the episode's start (an empty list)."""
-    _require_object(library, "library")
-    events = library.get("events")
-    if isinstance(events, list):
-        _check_agent_events(events, "library")
-    return library
-
-
-def _check_agent_events(events: list[Any], what: str) -> None:
-    for event in events:
-        if not (event == [] or _is_int_list(event, 2) or _is_levels(event)):
-            raise ValueError(
-                f"{what} event {short_repr(event)} is no observation or action (8 levels "
-                f"0..{CLOSE}, 2 whole speeds within ±{NATIVE_SPEED_LIMIT}, or the start [])"
-            )
-
-
-def _is_levels(value: Any) -> bool:
-    """Whether ``value`` is 8 integer levels 0..CLOSE (one pass: save checks every one too)."""
-    return (
-        isinstance(value, list)
-        and len(value) == NUM_IR_SENSORS
-        and all(type(level) is int and 0 <= level <= CLOSE for level in value)
-    )
-
-
-def _is_int_list(value: Any, length: int) -> bool:
-    """Whether ``value`` is a list of ``length`` integers (bools are no integers here)."""
-    return (
-        isinstance(value, list)
-        and len(value) == length
-        and all(type(item) is int and abs(item) <= NATIVE_SPEED_LIMIT for item in value)
-    )
-
-
-def _require_object(value: Any, name: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise ValueError(f"'{name}' must be an object, got {short_repr(value)}")
-    return value
-
-
-def _require_string(value: Any, name: str) -> str:
-    if not isinstance(value, str):
-        raise ValueError(f"'{name}' must be a string, got {short_repr(value)}")
-    return value
-
-
-def encoder_from_json(data: Any) -> EventEncoder:
-    """The encoder of a file; its thresholds must be numbers (``EventEncoder`` checks them)."""
-    _require_object(data, "encoder")
-    for key in ("medium_threshold", "close_threshold", "hysteresis"):
-        value = data.get(key, 0.0)
-        if type(value) not in (int, float):
-            raise ValueError(f"encoder '{key}' must be a number, got {short_repr(value)}")
-    return EventEncoder.from_dict(data)
-
-
-def env_ids_from_json(value: Any) -> list[str]:
-    if not isinstance(value, list) or not all(isinstance(env_id, str) for env_id in value):
-        raise ValueError(f"'env_ids' must be a list of strings, got {short_repr(value)}")
-    return value
-
-
-def space_to_json(space: spaces.Space | None) -> str | None:
-    """An agent file's space: Minari's JSON form, or None."""
-    from minari.serialization import serialize_space
-
-    return None if space is None else serialize_space(space)
-
-
-def space_from_json(text: Any) -> spaces.Space | None:
-    """An agent file's space, checked before it is built (a Box may not ask for terabytes);
-    ``ValueError`` saying what is wrong."""
-    from psl_gym.data.metadata import space_from_json as checked_space
-
-    if text is None:
-        return None
-    try:
-        return checked_space(text)
-    except ValueError as exc:
-        raise ValueError(f"the space {short_repr(text)} {exc}") from None
 
 
 def batched_predict(
