@@ -11,13 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import psl_gym.agents.contexts as contexts
-from psl_gym.agents.contexts import (
-    SEGMENT_TRAVEL_MARGIN,
-    ContextAgent,
-    _bounded_viterbi,
-    _viterbi,
-    sequence_travel,
-)
+from psl_gym.agents.contexts import SEGMENT_TRAVEL_MARGIN, ContextAgent, sequence_travel
+from psl_gym.agents.segmentation import bounded_least_loss_labels, least_loss_labels
 from psl_gym.errors import FileFormatError
 
 FAR, NEAR = (0,) * 8, (0, 0, 1, 1, 0, 0, 0, 0)
@@ -70,7 +65,7 @@ def test_the_bounded_search_finds_the_least_loss_within_the_bounds(problem):
         for labels in itertools.product(range(3), repeat=len(rows))
         if within(labels, moved, bounds)
     ]
-    labels = _bounded_viterbi(loss, switch_cost, moved, bounds)
+    labels = bounded_least_loss_labels(loss, switch_cost, moved, bounds)
     assert len(labels) == len(rows)
     assert within(labels, moved, bounds)
     best = min(cost(loss, candidate, switch_cost) for candidate in feasible)
@@ -81,8 +76,8 @@ def test_the_bounded_search_finds_the_least_loss_within_the_bounds(problem):
 def test_without_bounds_the_search_costs_what_plain_viterbi_does(problem):
     rows, moved, _, switch_cost = problem
     loss = np.array(rows)
-    plain = _viterbi(loss, switch_cost)
-    bounded = _bounded_viterbi(loss, switch_cost, moved, [None] * 3)
+    plain = least_loss_labels(loss, switch_cost)
+    bounded = bounded_least_loss_labels(loss, switch_cost, moved, [None] * 3)
     assert cost(loss, bounded, switch_cost) == pytest.approx(cost(loss, plain, switch_cost))
 
 

@@ -81,6 +81,7 @@ from psl_gym.agents.psl_agent import (
     agent_to_json,
     batched_predict,
 )
+from psl_gym.agents.segmentation import bounded_least_loss_labels, least_loss_labels
 from psl_gym.envs.khepera import DEFAULT_MAX_SPEED, check_max_speed
 from psl_gym.errors import FileFormatError
 from psl_gym.fileio import read_json, short_repr, write_json_atomic
@@ -363,10 +364,10 @@ class ContextAgent:
             for longest in self._travels
         ]
         if len(self.agents) == 1 or all(bound is None for bound in bounds):
-            labels = _viterbi(1.0 - scores, switch_cost)
+            labels = least_loss_labels(1.0 - scores, switch_cost)
         else:
             moved = [travel(action) for action in sequence[1 : 2 * len(scores) : 2]]
-            labels = _bounded_viterbi(1.0 - scores, switch_cost, moved, bounds)
+            labels = bounded_least_loss_labels(1.0 - scores, switch_cost, moved, bounds)
         return [labels[0], *labels]  # stage 0 (the reset observation) as stage 1
 
     # --------------------------------------------------------------- recognition
@@ -613,67 +614,6 @@ class ContextAgent:
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
-
-
-def _viterbi(loss: np.ndarray, switch_cost: float) -> list[int]:
-    """The labels (one per row of ``loss``) with least loss plus ``switch_cost`` per switch."""
-    count = loss.shape[1]
-    cost = loss[0].copy()
-    back = np.zeros(loss.shape, dtype=np.int64)
-    for k in range(1, len(loss)):
-        best = int(np.argmin(cost))
-        switch = cost[best] + switch_cost
-        back[k] = np.where(cost <= switch, np.arange(count), best)
-        cost = np.minimum(cost, switch) + loss[k]
-    labels = [int(np.argmin(cost))]
-    for k in range(len(loss) - 1, 0, -1):
-        labels.append(int(back[k, labels[-1]]))
-    labels.reverse()
-    return labels
-
-
-def _bounded_viterbi(
-    loss: np.ndarray, switch_cost: float, moved: Sequence[float], bounds: Sequence[float | None]
-) -> list[int]:
-    """:func:`_viterbi` where a segment of context c drives at most ``bounds[c]`` (``moved``:
-    each row's travel; None: no bound). A semi-Markov search over each segment's start: a few
-    thousand stages and a handful of contexts, so plain loops over numpy rows suffice."""
-    stages, count = loss.shape
-    summed = np.vstack([np.zeros(count), np.cumsum(loss, axis=0)])  # summed[t]: rows < t
-    driven = np.concatenate([[0.0], np.cumsum(moved)])
-    best = np.full((stages + 1, count), math.inf)  # best[t, c]: rows < t, the last segment c
-    start = np.zeros((stages + 1, count), dtype=np.int64)
-    before = np.zeros((stages + 1, count), dtype=np.int64)  # the context before that segment
-    for t in range(1, stages + 1):
-        for c in range(count):
-            first = 0
-            if bounds[c] is not None:  # the earliest start within the bound (``driven`` rises)
-                first = int(np.searchsorted(driven, driven[t] - bounds[c] - 1e-9, side="left"))
-            if first >= t:
-                continue
-            entry = np.full(t - first, math.inf)
-            entry_from = np.zeros(t - first, dtype=np.int64)
-            if first == 0:
-                entry[0] = 0.0
-            lo = max(first, 1)
-            if lo < t:
-                others = best[lo:t].copy()
-                others[:, c] = math.inf  # a segment ends where another context's begins
-                entry_from[lo - first :] = np.argmin(others, axis=1)
-                entry[lo - first :] = others.min(axis=1) + switch_cost
-            total = entry + summed[t, c] - summed[first:t, c]
-            pick = int(np.argmin(total))
-            best[t, c], start[t, c] = total[pick], first + pick
-            before[t, c] = entry_from[pick]
-    if not np.isfinite(best[stages]).any():  # no labelling within the bounds
-        return _viterbi(loss, switch_cost)
-    labels: list[int] = []
-    t, c = stages, int(np.argmin(best[stages]))
-    while t > 0:
-        s = int(start[t, c])
-        labels[:0] = [c] * (t - s)
-        t, c = s, int(before[t, c])
-    return labels
 
 
 def _check_upper_events(events: list[Any], names: Collection[str]) -> None:
