@@ -49,8 +49,10 @@ problems = st.integers(1, 6).flatmap(
         st.lists(
             st.lists(st.floats(0, 1), min_size=3, max_size=3), min_size=stages, max_size=stages
         ),
-        st.lists(st.sampled_from([0.0, 5.0, 10.0]), min_size=stages, max_size=stages),
-        st.lists(st.one_of(st.none(), st.sampled_from([10.0, 20.0, 30.0])), min_size=3, max_size=3),
+        st.lists(st.sampled_from([0.0, 5.0, 10.0, 25.0]), min_size=stages, max_size=stages),
+        st.lists(
+            st.one_of(st.none(), st.sampled_from([0.0, 10.0, 20.0, 30.0])), min_size=3, max_size=3
+        ),
         st.sampled_from([0.0, 0.5, 2.0]),
     )
 )
@@ -67,6 +69,9 @@ def test_the_bounded_search_finds_the_least_loss_within_the_bounds(problem):
     ]
     labels = bounded_least_loss_labels(loss, switch_cost, moved, bounds)
     assert len(labels) == len(rows)
+    if not feasible:  # a stage drives farther than every bound: the unbounded labels
+        assert labels == least_loss_labels(loss, switch_cost)
+        return
     assert within(labels, moved, bounds)
     best = min(cost(loss, candidate, switch_cost) for candidate in feasible)
     assert cost(loss, labels, switch_cost) == pytest.approx(best)
@@ -94,6 +99,27 @@ def test_a_context_never_drives_a_segment_longer_than_its_demonstrations():
     agent._travels = [None, None]  # as an agent from a file without the bound
     unbounded = agent.segment(composite)
     assert unbounded[:31] == [0] * 31
+
+
+def test_no_labelling_within_the_bounds_gives_the_unbounded_one():
+    loss = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0]])
+    assert bounded_least_loss_labels(loss, 0.5, [10.0] * 3, [5.0, 5.0]) == [0, 1, 1]
+    assert least_loss_labels(loss, 0.5) == [0, 1, 1]
+
+
+def test_each_stage_is_bounded_by_the_travel_of_its_own_action(monkeypatch):
+    agent = ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [])
+    composite = [FAR, STOP, FAR, (10, 0), NEAR, GO, FAR, (-5, 5), NEAR, GO, FAR]
+    seen = {}
+
+    def spy(loss, switch_cost, moved, bounds):
+        seen.update(rows=len(loss), moved=list(moved), bounds=list(bounds))
+        return [0] * len(loss)
+
+    monkeypatch.setattr(contexts, "bounded_least_loss_labels", spy)
+    assert agent.segment(composite) == [0] * 6  # stage 0 (the reset view) as stage 1
+    # row k - 1 is stage k, whose action is composite[2k - 1]: (0,0), (10,0), (10,10), ...
+    assert seen == {"rows": 5, "moved": [0.0, 5.0, 10.0, 0.0, 10.0], "bounds": [125.0, None]}
 
 
 def test_the_bound_is_saved_and_a_file_without_it_segments_unbounded(tmp_path):

@@ -49,7 +49,8 @@ def bounded_least_loss_labels(
     """:func:`least_loss_labels` where a segment of context c drives at most ``bounds[c]``
     (``moved``: each row's travel; None: no bound). A semi-Markov search over each segment's
     start: a few thousand stages and a handful of contexts, so plain loops over numpy rows
-    suffice."""
+    suffice. Where no labelling keeps within the bounds (a stage drives farther than every
+    bound), the unbounded labels, so that a demonstration is always segmented."""
     stages, count = loss.shape
     summed = np.vstack([np.zeros(count), np.cumsum(loss, axis=0)])  # summed[t]: rows < t
     driven = np.concatenate([[0.0], np.cumsum(moved)])
