@@ -145,3 +145,38 @@ def test_a_damaged_bound_is_refused_at_load(tmp_path, value):
     path.write_text(json.dumps(document))
     with pytest.raises(FileFormatError, match="longest_travel"):
         ContextAgent.load(path)
+
+
+def test_hindsight_segments_with_the_switch_cost_the_upper_layer_was_trained_with(tmp_path):
+    # "wait" explains the driving nearly as well (a near view now and then): a cheap switch
+    # splits the drive, a dear one does not
+    nudged = [FAR] + [GO, FAR, GO, NEAR] * 6
+    composite = nudged + wait(10)[1:]
+    fitted = {
+        cost: ContextAgent.fit(
+            {"drive": [drive(30)], "wait": [wait(10)]}, [composite], switch_cost=cost
+        )
+        for cost in (0.1, 40.0)
+    }
+    for cost, agent in fitted.items():
+        assert agent.upper_switch_cost == cost == agent.training["upper"]["switch_cost"]
+        assert agent.segment(composite) == agent.segment(composite, switch_cost=cost)
+        path = tmp_path / f"{cost}.json"
+        agent.save(path)
+        assert ContextAgent.load(path).segment(composite) == agent.segment(composite)
+    cheap, dear = (fitted[cost].segment(composite) for cost in (0.1, 40.0))
+    assert cheap != dear
+    assert ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}).upper_switch_cost == 10
+
+
+@pytest.mark.parametrize("upper", [[], {"switch_cost": -1}, {"switch_cost": "20"}])
+def test_a_damaged_upper_switch_cost_is_refused_at_load(tmp_path, upper):
+    path = tmp_path / "two.json"
+    ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [drive(5) + wait(5)[1:]]).save(
+        path
+    )
+    document = json.loads(path.read_text())
+    document["training"]["upper"] = upper
+    path.write_text(json.dumps(document))
+    with pytest.raises(FileFormatError, match="switch_cost"):
+        ContextAgent.load(path)

@@ -221,6 +221,18 @@ class ContextAgent:
             )
         if lengths not in LENGTHS:
             raise ValueError(f"lengths must be one of {LENGTHS}, got {lengths!r}")
+        upper_training = dict(training or {}).get("upper")
+        if upper_training is not None:
+            cost = (
+                upper_training.get("switch_cost", DEFAULT_SWITCH_COST)
+                if isinstance(upper_training, dict)
+                else None
+            )
+            if not (type(cost) in (int, float) and 0 <= cost < math.inf):
+                raise ValueError(
+                    f"training 'upper' must be an object with a finite switch_cost >= 0, got "
+                    f"{short_repr(upper_training)}"
+                )
         if depth_cap is not None and not 1 <= depth_cap <= 1000:
             raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
         if not 0 < threshold < math.inf or not 1 <= surprise < math.inf:
@@ -251,6 +263,13 @@ class ContextAgent:
         # how far its longest one drove
         self._stands = [agent.training.get("longest_stand") for agent in self.agents]
         self._travels = [agent.training.get("longest_travel") for agent in self.agents]
+
+    @property
+    def upper_switch_cost(self) -> float:
+        """What a switch cost in segmenting the upper layer's demonstrations (files from before
+        it was recorded, and agents without an upper layer: ``DEFAULT_SWITCH_COST``)."""
+        upper = self.training.get("upper")
+        return upper.get("switch_cost", DEFAULT_SWITCH_COST) if upper else DEFAULT_SWITCH_COST
 
     @property
     def no_match_count(self) -> int:
@@ -350,12 +369,19 @@ class ContextAgent:
         self,
         sequence: Sequence[Event],
         *,
-        switch_cost: float = DEFAULT_SWITCH_COST,
+        switch_cost: float | None = None,
         evidence: str | None = None,
     ) -> list[int]:
         """The context of every stage of a demonstration (its first stage included), with the
         least score lost plus ``switch_cost`` per switch (Viterbi, offline), each segment within
-        its context's bound (``SEGMENT_TRAVEL_MARGIN``; none for contexts from older files)."""
+        its context's bound (``SEGMENT_TRAVEL_MARGIN``; none for contexts from older files).
+
+        ``switch_cost``: by default the one the upper layer's demonstrations were segmented
+        with (``DEFAULT_SWITCH_COST`` without an upper layer), so that hindsight recognition
+        segments an episode as training segmented the composite ones.
+        """
+        if switch_cost is None:
+            switch_cost = self.upper_switch_cost
         scores = self.stage_scores(sequence, evidence or SEGMENT_EVIDENCE)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
