@@ -105,10 +105,14 @@ def test_train_recognize_and_evaluate_a_context_agent(datasets_path, tmp_path, c
 
 def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, capsys):
     record_dataset(protocol.LOAD, "load-v0", episodes=1, seed=0, progress=False)
+    record_dataset(protocol.LOAD, "composite-v0", episodes=1, seed=5, progress=False)
     out = tmp_path / "contexts.json"
     argv = ["train", "load-v0", "--algo", "psl-contexts", "--out", str(out)]
     settings = ["--fallback", "repeat", "--lengths", "total", "--fraction", "1.0"]
-    assert main([*argv, *settings, "--max-passes", "1"]) == 0
+    # the upper layer's settings without an upper layer would change nothing
+    assert main([*argv, *settings]) == 2
+    assert "--lengths and --fraction set the upper layer" in capsys.readouterr().err
+    assert main([*argv, *settings, "--composite", "composite-v0", "--max-passes", "1"]) == 0
     agent = ContextAgent.load(out)
     assert (agent.lengths, agent.fraction) == ("total", 1.0)
     assert agent.agents[0].fallback == "repeat" and agent.agents[0].training["passes"] == 1
@@ -133,7 +137,6 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
     assert main(plain) == 2 and "for --algo psl-contexts only" in capsys.readouterr().err
     plain = ["train", "load-v0", "--out", str(out), "--switch-cost", "20"]
     assert main(plain) == 2 and "--switch-cost for --algo psl-contexts" in capsys.readouterr().err
-    record_dataset(protocol.LOAD, "composite-v0", episodes=1, seed=5, progress=False)
     with_upper = [*argv, "--composite", "composite-v0", "--max-passes", "1"]
     assert main([*with_upper, "--switch-cost", "20"]) == 0
     capsys.readouterr()

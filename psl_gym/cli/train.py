@@ -204,9 +204,13 @@ def run(args: argparse.Namespace) -> int:
         for name in ("lengths", "fraction", "switch_cost")
         if getattr(args, name) is not None
     }
+    flags = " and ".join(f"--{name.replace('_', '-')}" for name in switching)
     if args.algo != "psl-contexts" and switching:
-        flags = " and ".join(f"--{name.replace('_', '-')}" for name in switching)
         raise CommandError(f"{flags} for --algo psl-contexts only")
+    if switching and not args.composite:  # they would change nothing
+        raise CommandError(
+            f"{flags} set the upper layer, which learns from --composite DATASET_ID...: name one"
+        )
     if args.algo != "ppo" and args.env_kwarg:
         # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
         raise CommandError(f"--env-kwarg is for --algo ppo only, not --algo {args.algo}")
