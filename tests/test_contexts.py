@@ -50,8 +50,12 @@ def wait(steps):
     return events
 
 
+TOY_SWITCH_COST = 10.0  # the toys' segments are short: a switch costs what a few stages lose
+
+
 def toy_agent(**options):
     composite = drive(12) + wait(30)[1:]
+    options.setdefault("switch_cost", TOY_SWITCH_COST)
     return ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [composite], **options)
 
 
@@ -292,7 +296,9 @@ def test_the_upper_layer_tells_a_first_segment_from_a_later_one_of_the_same_cont
     # "drive" twice, 15 stages first and 25 at the end: without the start marker the upper
     # layer could not say which length the first one has
     composite = drive(15) + wait(30)[1:] + drive(25)[1:]
-    agent = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}, [composite])
+    agent = ContextAgent.fit(
+        {"drive": [drive(30)], "wait": [wait(10)]}, [composite], switch_cost=TOY_SWITCH_COST
+    )
     assert agent.training["upper"]["segments"] == [["drive", "wait", "drive"]]
     memory = agent.step(ContextMemory(), FAR)
     assert memory.upper == (UPPER_START, "drive")
@@ -346,8 +352,10 @@ def test_total_lengths_count_from_the_episode_start():
     # comes early or late does not move the next one's
     composite = drive(12) + wait(30)[1:] + drive(25)[1:]
     contexts = {"drive": [drive(30)], "wait": [wait(10)]}
-    total = ContextAgent.fit(contexts, [composite], lengths="total", fraction=1.0)
-    segment = ContextAgent.fit(contexts, [composite])
+    total = ContextAgent.fit(
+        contexts, [composite], lengths="total", fraction=1.0, switch_cost=TOY_SWITCH_COST
+    )
+    segment = ContextAgent.fit(contexts, [composite], switch_cost=TOY_SWITCH_COST)
     assert total.training["upper"]["segments"] == [["drive", "wait", "drive"]]
     first = (UPPER_START, "drive")
     assert total.upper.predict(first) == segment.upper.predict(first) == duration_bin(120)
@@ -396,8 +404,8 @@ def test_a_demonstration_is_segmented_by_its_actions_too():
     composite = [FAR] + mostly_go * 10 + mostly_stop * 10
     assert agent.evidence == "observations"
     assert set(agent.segment(composite, evidence="observations")) == {0}  # all alike
-    labels = agent.segment(composite)
-    assert labels == agent.segment(composite, evidence="events")
+    labels = agent.segment(composite, switch_cost=TOY_SWITCH_COST)
+    assert labels == agent.segment(composite, switch_cost=TOY_SWITCH_COST, evidence="events")
     assert labels == [0] * 40 + [1] * 41  # the reset observation's stage included
 
 
@@ -405,6 +413,7 @@ def test_a_sub_task_alone_is_recognized_though_the_upper_layer_expects_another()
     agent = ContextAgent.fit(
         {"drive": [drive(10)], "wait": [wait(10)], "turn": [[FAR] + [(-5, 5), NEAR] * 10]},
         [drive(12) + wait(30)[1:]],
+        switch_cost=TOY_SWITCH_COST,
     )
     alone = [NEAR] + [(-5, 5), NEAR] * 40  # "turn" never came in the composite
     labels = agent.recognize(alone)

@@ -166,7 +166,8 @@ def test_hindsight_segments_with_the_switch_cost_the_upper_layer_was_trained_wit
         assert ContextAgent.load(path).segment(composite) == agent.segment(composite)
     cheap, dear = (fitted[cost].segment(composite) for cost in (0.1, 40.0))
     assert cheap != dear
-    assert ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}).upper_switch_cost == 10
+    alone = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]})
+    assert alone.upper_switch_cost == contexts.DEFAULT_SWITCH_COST
 
 
 @pytest.mark.parametrize("upper", [[], {"switch_cost": -1}, {"switch_cost": "20"}])
@@ -180,3 +181,14 @@ def test_a_damaged_upper_switch_cost_is_refused_at_load(tmp_path, upper):
     path.write_text(json.dumps(document))
     with pytest.raises(FileFormatError, match="switch_cost"):
         ContextAgent.load(path)
+
+
+def test_a_file_that_does_not_record_its_switch_cost_was_segmented_at_the_old_default(tmp_path):
+    path = tmp_path / "two.json"
+    composite = drive(5) + wait(5)[1:]
+    ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [composite]).save(path)
+    document = json.loads(path.read_text())
+    del document["training"]["upper"]["switch_cost"]
+    path.write_text(json.dumps(document))
+    assert ContextAgent.load(path).upper_switch_cost == contexts.UNRECORDED_SWITCH_COST == 10.0
+    assert contexts.DEFAULT_SWITCH_COST == 15.0

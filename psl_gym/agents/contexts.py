@@ -99,7 +99,12 @@ DEFAULT_FRACTION = 1.5  # share of its predicted length after which a context ha
 MAX_FRACTION = 4.0
 DEFAULT_THRESHOLD = 10.0  # lead in summed scores the expected next context needs to take over
 DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
-DEFAULT_SWITCH_COST = 10.0  # score a switch costs in segmenting a demonstration (events)
+# The score a switch costs in segmenting a demonstration (events): 15 labels held-out
+# demonstrations with hindsight better than 10 did and leaves the upper layer's segments as they
+# were (development, docs/experiments.md 2026-12-25 15:45). Agent files that do not record
+# theirs were segmented at 10, the default until then.
+DEFAULT_SWITCH_COST = 15.0
+UNRECORDED_SWITCH_COST = 10.0
 SEGMENT_EVIDENCE = "events"  # a demonstration's actions are the teacher's: evidence too
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
 # The upper layer's lengths: each segment's own travel, or the travel from the episode's start
@@ -224,7 +229,7 @@ class ContextAgent:
         upper_training = dict(training or {}).get("upper")
         if upper_training is not None:
             cost = (
-                upper_training.get("switch_cost", DEFAULT_SWITCH_COST)
+                upper_training.get("switch_cost", UNRECORDED_SWITCH_COST)
                 if isinstance(upper_training, dict)
                 else None
             )
@@ -267,9 +272,9 @@ class ContextAgent:
     @property
     def upper_switch_cost(self) -> float:
         """What a switch cost in segmenting the upper layer's demonstrations (files from before
-        it was recorded, and agents without an upper layer: ``DEFAULT_SWITCH_COST``)."""
+        it was recorded: ``UNRECORDED_SWITCH_COST``; no upper layer: ``DEFAULT_SWITCH_COST``)."""
         upper = self.training.get("upper")
-        return upper.get("switch_cost", DEFAULT_SWITCH_COST) if upper else DEFAULT_SWITCH_COST
+        return upper.get("switch_cost", UNRECORDED_SWITCH_COST) if upper else DEFAULT_SWITCH_COST
 
     @property
     def no_match_count(self) -> int:
