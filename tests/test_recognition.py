@@ -111,7 +111,7 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
     settings = ["--fallback", "repeat", "--lengths", "total", "--fraction", "1.0"]
     # the upper layer's settings without an upper layer would change nothing
     assert main([*argv, *settings]) == 2
-    assert "--lengths and --fraction set the upper layer" in capsys.readouterr().err
+    assert "--lengths and --fraction: settings of the upper layer" in capsys.readouterr().err
     assert main([*argv, *settings, "--composite", "composite-v0", "--max-passes", "1"]) == 0
     agent = ContextAgent.load(out)
     assert (agent.lengths, agent.fraction) == ("total", 1.0)
@@ -122,9 +122,10 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
         (["--fraction", "0"], "must be above 0"),
         (["--fraction", "nan"], "must be above 0"),
         (["--lengths", "miles"], "invalid choice"),
-        (["--switch-cost", "-1"], "must be a finite number of at least 0"),
-        (["--switch-cost", "nan"], "must be a finite number of at least 0"),
-        (["--switch-cost", "inf"], "must be a finite number of at least 0"),
+        (["--switch-cost", "-1"], "must be a number from 0 to 1e+06"),
+        (["--switch-cost", "nan"], "must be a number from 0 to 1e+06"),
+        (["--switch-cost", "inf"], "must be a number from 0 to 1e+06"),
+        (["--switch-cost", "1e308"], "must be a number from 0 to 1e+06"),
     ):  # argparse's usage error, before any training
         with pytest.raises(SystemExit) as caught:
             main([*argv, *bad])
@@ -140,7 +141,7 @@ def test_train_passes_the_context_agent_its_settings(datasets_path, tmp_path, ca
     with_upper = [*argv, "--composite", "composite-v0", "--max-passes", "1"]
     assert main([*with_upper, "--switch-cost", "20"]) == 0
     capsys.readouterr()
-    assert ContextAgent.load(out).training["upper"]["switch_cost"] == 20.0
+    assert ContextAgent.load(out).switch_cost == 20.0
     plain = ["train", "load-v0", "--out", str(out), "--composite", "other-v0"]
     assert (
         main(plain) == 2 and "--composite for --algo psl-contexts only" in capsys.readouterr().err

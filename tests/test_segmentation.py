@@ -159,36 +159,45 @@ def test_hindsight_segments_with_the_switch_cost_the_upper_layer_was_trained_wit
         for cost in (0.1, 40.0)
     }
     for cost, agent in fitted.items():
-        assert agent.upper_switch_cost == cost == agent.training["upper"]["switch_cost"]
+        assert agent.switch_cost == cost == agent.training["switch_cost"]
         assert agent.segment(composite) == agent.segment(composite, switch_cost=cost)
         path = tmp_path / f"{cost}.json"
         agent.save(path)
         assert ContextAgent.load(path).segment(composite) == agent.segment(composite)
     cheap, dear = (fitted[cost].segment(composite) for cost in (0.1, 40.0))
     assert cheap != dear
-    alone = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]})
-    assert alone.upper_switch_cost == contexts.DEFAULT_SWITCH_COST
+    alone = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}, switch_cost=0.1)
+    assert alone.switch_cost == 0.1 and alone.segment(composite) == cheap  # no upper layer
+    made = ContextAgent(dict(zip(alone.contexts, alone.agents, strict=True)))
+    assert made.switch_cost == contexts.DEFAULT_SWITCH_COST == 15.0
 
 
-@pytest.mark.parametrize("upper", [[], {"switch_cost": -1}, {"switch_cost": "20"}])
-def test_a_damaged_upper_switch_cost_is_refused_at_load(tmp_path, upper):
+@pytest.mark.parametrize("cost", [-1, "20", True, 1e7, None])
+def test_a_damaged_switch_cost_is_refused_at_fit_and_at_load(tmp_path, cost):
+    parts = {"drive": [drive(10)], "wait": [wait(10)]}
+    if cost is not None:
+        with pytest.raises(ValueError, match="switch_cost must be a number from 0 to 1e"):
+            ContextAgent.fit(parts, [drive(5) + wait(5)[1:]], switch_cost=cost)
     path = tmp_path / "two.json"
-    ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [drive(5) + wait(5)[1:]]).save(
-        path
-    )
+    ContextAgent.fit(parts, [drive(5) + wait(5)[1:]]).save(path)
     document = json.loads(path.read_text())
-    document["training"]["upper"] = upper
+    document["training"]["switch_cost"] = cost
     path.write_text(json.dumps(document))
     with pytest.raises(FileFormatError, match="switch_cost"):
         ContextAgent.load(path)
 
 
-def test_a_file_that_does_not_record_its_switch_cost_was_segmented_at_the_old_default(tmp_path):
+@pytest.mark.parametrize("composites", [[], [drive(5) + wait(5)[1:]]])
+def test_a_file_that_does_not_record_its_switch_cost_segments_at_the_old_default(
+    tmp_path, composites
+):
     path = tmp_path / "two.json"
-    composite = drive(5) + wait(5)[1:]
-    ContextAgent.fit({"drive": [drive(10)], "wait": [wait(10)]}, [composite]).save(path)
+    composite = drive(30) + wait(20)[1:]
+    agent = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}, composites)
+    agent.save(path)
     document = json.loads(path.read_text())
-    del document["training"]["upper"]["switch_cost"]
+    del document["training"]["switch_cost"]
     path.write_text(json.dumps(document))
-    assert ContextAgent.load(path).upper_switch_cost == contexts.UNRECORDED_SWITCH_COST == 10.0
-    assert contexts.DEFAULT_SWITCH_COST == 15.0
+    old = ContextAgent.load(path)
+    assert old.switch_cost == contexts.UNRECORDED_SWITCH_COST == 10.0
+    assert old.segment(composite) == agent.segment(composite, switch_cost=10.0)

@@ -105,6 +105,7 @@ DEFAULT_SURPRISE = 2.0  # times the threshold: the lead any other context needs
 # theirs were segmented at 10, the default until then.
 DEFAULT_SWITCH_COST = 15.0
 UNRECORDED_SWITCH_COST = 10.0
+MAX_SWITCH_COST = 1e6  # far above any demonstration's loss; past it the sums lose the bounds
 SEGMENT_EVIDENCE = "events"  # a demonstration's actions are the teacher's: evidence too
 DEFAULT_DEPTH_CAP = 8.0  # events: a right prediction from a body this long or longer scores 1
 # The upper layer's lengths: each segment's own travel, or the travel from the episode's start
@@ -226,18 +227,8 @@ class ContextAgent:
             )
         if lengths not in LENGTHS:
             raise ValueError(f"lengths must be one of {LENGTHS}, got {lengths!r}")
-        upper_training = dict(training or {}).get("upper")
-        if upper_training is not None:
-            cost = (
-                upper_training.get("switch_cost", UNRECORDED_SWITCH_COST)
-                if isinstance(upper_training, dict)
-                else None
-            )
-            if not (type(cost) in (int, float) and 0 <= cost < math.inf):
-                raise ValueError(
-                    f"training 'upper' must be an object with a finite switch_cost >= 0, got "
-                    f"{short_repr(upper_training)}"
-                )
+        recorded = dict(training or {}).get("switch_cost", UNRECORDED_SWITCH_COST)
+        check_switch_cost(recorded, "training 'switch_cost'")
         if depth_cap is not None and not 1 <= depth_cap <= 1000:
             raise ValueError(f"depth_cap must be from 1 to 1000 events or None, got {depth_cap}")
         if not 0 < threshold < math.inf or not 1 <= surprise < math.inf:
@@ -261,7 +252,9 @@ class ContextAgent:
         self.depth_cap = depth_cap
         self.threshold, self.surprise = threshold, surprise
         self.lengths = lengths
-        self.training = dict(training or {})
+        # what a switch costs in segmenting (the upper layer's and hindsight's); an agent made
+        # here records the default, one read from a file what the file says
+        self.training = {"switch_cost": DEFAULT_SWITCH_COST} if training is None else dict(training)
         self._cap = max(agent._history_cap for agent in self.agents) + 1
         self._upper_names = {name: index for index, name in enumerate(self.contexts)}
         # stages each context stood still at most in its demonstrations (None: not known), and
@@ -270,11 +263,10 @@ class ContextAgent:
         self._travels = [agent.training.get("longest_travel") for agent in self.agents]
 
     @property
-    def upper_switch_cost(self) -> float:
-        """What a switch cost in segmenting the upper layer's demonstrations (files from before
-        it was recorded: ``UNRECORDED_SWITCH_COST``; no upper layer: ``DEFAULT_SWITCH_COST``)."""
-        upper = self.training.get("upper")
-        return upper.get("switch_cost", UNRECORDED_SWITCH_COST) if upper else DEFAULT_SWITCH_COST
+    def switch_cost(self) -> float:
+        """What a switch costs in segmenting a demonstration: the cost the upper layer's were
+        segmented with (files from before it was recorded: ``UNRECORDED_SWITCH_COST``)."""
+        return float(self.training.get("switch_cost", UNRECORDED_SWITCH_COST))
 
     @property
     def no_match_count(self) -> int:
@@ -316,7 +308,9 @@ class ContextAgent:
             agent.training["longest_travel"] = max(map(sequence_travel, sequences), default=0.0)
             agent.demonstrations = []  # a context is not coached, and its file keeps none
             agents[name] = agent
+        check_switch_cost(switch_cost)
         made = cls(agents, **options)
+        made.training["switch_cost"] = float(switch_cost)
         if composites:
             made.fit_upper(composites, switch_cost=switch_cost)
         return made
@@ -325,8 +319,8 @@ class ContextAgent:
         self, composites: Sequence[Sequence[Event]], *, switch_cost: float = DEFAULT_SWITCH_COST
     ) -> list[list]:
         """Learn the upper layer from composite sequences; returns their upper streams."""
-        if not 0 <= switch_cost < math.inf:
-            raise ValueError(f"switch_cost must be a finite number >= 0, got {switch_cost!r}")
+        check_switch_cost(switch_cost)
+        switch_cost = float(switch_cost)
         streams = []
         for sequence in composites:
             labels = self.segment(sequence, switch_cost=switch_cost)
@@ -348,11 +342,11 @@ class ContextAgent:
         firsts = [self._upper_names[stream[1]] for stream in streams if len(stream) > 1]
         self.upper = upper
         self.start = max(set(firsts), key=firsts.count) if firsts else self.start
+        self.training["switch_cost"] = switch_cost
         self.training["upper"] = {
             "composites": len(composites),
             "segments": [stream[1::2] for stream in streams],
             "size": len(upper),
-            "switch_cost": switch_cost,
         }
         return streams
 
@@ -381,12 +375,12 @@ class ContextAgent:
         least score lost plus ``switch_cost`` per switch (Viterbi, offline), each segment within
         its context's bound (``SEGMENT_TRAVEL_MARGIN``; none for contexts from older files).
 
-        ``switch_cost``: by default the one the upper layer's demonstrations were segmented
-        with (``DEFAULT_SWITCH_COST`` without an upper layer), so that hindsight recognition
-        segments an episode as training segmented the composite ones.
+        ``switch_cost``: by default the agent's (:attr:`switch_cost`: the one its upper layer's
+        demonstrations were segmented with), so that hindsight recognition segments an episode
+        as training segmented the composite ones.
         """
         if switch_cost is None:
-            switch_cost = self.upper_switch_cost
+            switch_cost = self.switch_cost
         scores = self.stage_scores(sequence, evidence or SEGMENT_EVIDENCE)
         if not len(scores):
             return [self.start] * ((len(sequence) + 1) // 2)
@@ -645,6 +639,18 @@ class ContextAgent:
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
             problem = f"damaged context agent ({type(exc).__name__}: {exc})"
             raise FileFormatError(path, problem) from None
+
+
+def check_switch_cost(value: Any, name: str = "switch_cost") -> None:
+    """``ValueError`` unless ``value`` is a number from 0 to ``MAX_SWITCH_COST`` (no bool)."""
+    if not (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and 0 <= value <= MAX_SWITCH_COST
+    ):
+        raise ValueError(
+            f"{name} must be a number from 0 to {MAX_SWITCH_COST:g}, got {short_repr(value)}"
+        )
 
 
 def _check_upper_events(events: list[Any], names: Collection[str]) -> None:

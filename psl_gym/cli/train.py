@@ -12,11 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import textwrap
 from typing import Any
 
-from psl_gym.agents.contexts import DEFAULT_FRACTION, DEFAULT_SWITCH_COST, LENGTHS, MAX_FRACTION
+from psl_gym.agents.contexts import (
+    DEFAULT_FRACTION,
+    DEFAULT_SWITCH_COST,
+    LENGTHS,
+    MAX_FRACTION,
+    MAX_SWITCH_COST,
+)
 from psl_gym.agents.encoding import (
     DEFAULT_CLOSE_THRESHOLD,
     DEFAULT_HYSTERESIS,
@@ -81,13 +86,14 @@ def fraction_argument(text: str) -> float:
 
 
 def switch_cost_argument(text: str) -> float:
-    """The score a switch costs in segmenting a composite demonstration: finite, at least 0."""
+    """The score a switch costs in segmenting a composite demonstration, checked before any
+    training is spent."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
-    if not 0 <= value < math.inf:  # also refuses NaN
-        raise argparse.ArgumentTypeError("must be a finite number of at least 0")
+    if not 0 <= value <= MAX_SWITCH_COST:  # also refuses NaN
+        raise argparse.ArgumentTypeError(f"must be a number from 0 to {MAX_SWITCH_COST:g}")
     return value
 
 
@@ -162,7 +168,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=LENGTHS,
         default=None,
         help="the upper layer's segment lengths: each segment's own travel (default) or the "
-        "travel from the episode's start (see psl_gym.agents.contexts)",
+        "travel from the episode's start (see psl_gym.agents.contexts); needs --composite",
     )
     contexts.add_argument(
         "--fraction",
@@ -170,7 +176,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="SHARE",
         help="share of its predicted length after which a context hands over "
-        f"(default {DEFAULT_FRACTION:g})",
+        f"(default {DEFAULT_FRACTION:g}); needs --composite",
     )
     contexts.add_argument(
         "--switch-cost",
@@ -178,7 +184,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="SCORE",
         help="the score a switch costs in segmenting the composite demonstrations "
-        f"(default {DEFAULT_SWITCH_COST:g}; higher: fewer, longer segments)",
+        f"(default {DEFAULT_SWITCH_COST:g}; higher: fewer, longer segments); needs --composite",
     )
     parser.add_argument("--json", action="store_true", help="print the statistics as JSON")
 
@@ -209,7 +215,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{flags} for --algo psl-contexts only")
     if switching and not args.composite:  # they would change nothing
         raise CommandError(
-            f"{flags} set the upper layer, which learns from --composite DATASET_ID...: name one"
+            f"{flags}: settings of the upper layer, which learns only from composite "
+            "demonstrations; name them with --composite DATASET_ID..."
         )
     if args.algo != "ppo" and args.env_kwarg:
         # PSL and BC learn from the datasets, whose spec already fixed the env's arguments
