@@ -192,7 +192,7 @@ def test_a_file_that_does_not_record_its_switch_cost_segments_at_the_old_default
     tmp_path, composites
 ):
     path = tmp_path / "two.json"
-    composite = drive(30) + wait(20)[1:]
+    composite = drive(10) + [STOP, NEAR] * 24 + drive(10)[1:]  # segmented otherwise at 10, 15
     agent = ContextAgent.fit({"drive": [drive(30)], "wait": [wait(10)]}, composites)
     agent.save(path)
     document = json.loads(path.read_text())
@@ -201,3 +201,4 @@ def test_a_file_that_does_not_record_its_switch_cost_segments_at_the_old_default
     old = ContextAgent.load(path)
     assert old.switch_cost == contexts.UNRECORDED_SWITCH_COST == 10.0
     assert old.segment(composite) == agent.segment(composite, switch_cost=10.0)
+    assert old.segment(composite) != agent.segment(composite)  # the new agent's: 15

@@ -388,6 +388,8 @@ class ContextAgent:
             None if longest is None or longest <= 0 else SEGMENT_TRAVEL_MARGIN * longest
             for longest in self._travels
         ]
+        # nothing bounded (contexts from older files) or nothing to switch to: the plain search,
+        # whose labels those files were trained with, ties included
         if len(self.agents) == 1 or all(bound is None for bound in bounds):
             labels = least_loss_labels(1.0 - scores, switch_cost)
         else:

@@ -74,27 +74,32 @@ def format_statistics(stats: dict[str, Any]) -> str:
     )
 
 
-def fraction_argument(text: str) -> float:
-    """A share of the predicted length, checked before any training is spent."""
+def _number(text: str, within: Any, requirement: str) -> float:
+    """``text`` as a float that ``within`` accepts, checked before any training is spent
+    (NaN fails every comparison, so ``within`` refuses it too)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
-    if not 0 < value <= MAX_FRACTION:  # also refuses NaN
-        raise argparse.ArgumentTypeError(f"must be above 0 and at most {MAX_FRACTION:g}")
+    if not within(value):
+        raise argparse.ArgumentTypeError(requirement)
     return value
+
+
+def fraction_argument(text: str) -> float:
+    """A share of the predicted length."""
+    return _number(
+        text, lambda v: 0 < v <= MAX_FRACTION, f"must be above 0 and at most {MAX_FRACTION:g}"
+    )
 
 
 def switch_cost_argument(text: str) -> float:
-    """The score a switch costs in segmenting a composite demonstration, checked before any
-    training is spent."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text[:80]!r}") from None
-    if not 0 <= value <= MAX_SWITCH_COST:  # also refuses NaN
-        raise argparse.ArgumentTypeError(f"must be a number from 0 to {MAX_SWITCH_COST:g}")
-    return value
+    """The score a switch costs in segmenting a composite demonstration."""
+    return _number(
+        text,
+        lambda v: 0 <= v <= MAX_SWITCH_COST,
+        f"must be a number from 0 to {MAX_SWITCH_COST:g}",
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
